@@ -1,0 +1,5 @@
+import sys
+
+from demcal.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Command-line interface. Subcommands are imported lazily (see ``main.SUBCOMMANDS``)."""
