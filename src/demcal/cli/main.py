@@ -16,7 +16,10 @@ from demcal import __version__
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "lab": ("demcal.cli.lab", "reduce bench-test readings (slip, drop, roll, grain figures)"),
-    "doe": ("demcal.cli.doe", "build designs and analyse their runs (PB, BBD, CCD, steepest ascent)"),
+    "doe": (
+        "demcal.cli.doe",
+        "build designs and analyse their runs (PB, BBD, CCD, steepest ascent)",
+    ),
     "stats": ("demcal.cli.stats", "validation statistics (t-tests, equivalence)"),
     "study": ("demcal.cli.study", "recompute the 2025 wheat study from its raw runs"),
     "virtual": ("demcal.cli.virtual", "virtual laboratory tests (repose, slip, drop, roll)"),
