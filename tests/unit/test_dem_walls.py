@@ -177,3 +177,11 @@ def test_triangles_and_bounds(tmp_path):
     assert box[1:, 0, 2].min() == pytest.approx(0.05, abs=1e-6)
     with pytest.raises(InputError, match="path"):
         walls.Mesh.from_stl(tmp_path / "missing.stl")
+
+
+def test_entries_of_wall_material_pairs_and_short_names():
+    entries = [(walls.Plane((0, 0, 0), (0, 0, 1)), 2), (walls.Disc((0, 0, 1), (0, 0, 1), 0.1), 5)]
+    cw = walls.compile_walls(entries)
+    assert isinstance(cw, walls.CompiledWalls)
+    assert cw.material.tolist() == [2, 5] and cw.kind is cw.wall_kind
+    assert cw.origin is cw.group_origin and cw.velocity is cw.group_vel

@@ -44,6 +44,7 @@ __all__ = [
     "Cone",
     "Mesh",
     "WallArrays",
+    "CompiledWalls",
     "compile_walls",
     "advance_wall_poses",
     "wall_point_velocity",
@@ -544,6 +545,19 @@ class WallArrays:
     group_wall_start: np.ndarray
     walls: list = field(default_factory=list)
 
+    # short names of the engine's glue note in ARCHITECTURE.md (same arrays, not copies)
+    kind = property(lambda self: self.wall_kind)
+    geom = property(lambda self: self.wall_geom)
+    material = property(lambda self: self.wall_material)
+    group = property(lambda self: self.wall_group)
+    origin = property(lambda self: self.group_origin)
+    quat = property(lambda self: self.group_quat)
+    pivot = property(lambda self: self.group_pivot)
+    velocity = property(lambda self: self.group_vel)
+    omega = property(lambda self: self.group_omega)
+    motion = property(lambda self: self.group_motion)
+    angle = property(lambda self: self.group_angle)
+
     @property
     def n_walls(self):
         return len(self.wall_kind)
@@ -574,6 +588,8 @@ class WallArrays:
         return WallArrays(*(getattr(self, n).copy() for n in _ARRAY_FIELDS), walls=list(self.walls))
 
 
+CompiledWalls = WallArrays  # the name used in the engine's glue note
+
 _ARRAY_FIELDS = (
     "wall_kind",
     "wall_geom",
@@ -591,15 +607,19 @@ _ARRAY_FIELDS = (
 
 
 def compile_walls(walls, material_index=None):
-    """Compile user-level walls into :class:`WallArrays`.
+    """Compile user-level walls into :class:`WallArrays`; user-level wall k is group k.
 
     Parameters
     ----------
-    walls : sequence of Wall
+    walls : sequence of Wall, or of ``(wall, material_index)`` pairs (then leave
+        ``material_index`` None)
     material_index : sequence of int (one per wall), an int for all, or a mapping
         material name -> int used with each wall's ``material`` attribute; None = 0.
     """
     walls = list(walls)
+    if material_index is None and walls and all(isinstance(e, tuple) for e in walls):
+        material_index = [int(m) for _, m in walls]
+        walls = [w for w, _ in walls]
     for i, w in enumerate(walls):
         if not isinstance(w, Wall):
             raise InputError(f"walls[{i}]", f"expected a demcal.dem.walls object, got {w!r}")
