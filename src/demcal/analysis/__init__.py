@@ -1,1 +1,28 @@
-"""demcal.analysis"""
+"""demcal.analysis: screening ANOVA, response surfaces, inverse solve, validation tests.
+
+statsmodels and scipy are imported inside the functions that need them, so importing
+this package stays cheap.
+"""
+
+from demcal.analysis.inverse import InverseResult, inverse_solve
+from demcal.analysis.screening import ScreeningResult, screening_anova
+from demcal.analysis.surface import ResponseSurface, model_terms
+from demcal.analysis.validation import (
+    compare_to_measurement,
+    one_sample_ttest,
+    tost_one_sample,
+    welch_from_summary,
+)
+
+__all__ = [
+    "InverseResult",
+    "ResponseSurface",
+    "ScreeningResult",
+    "compare_to_measurement",
+    "inverse_solve",
+    "model_terms",
+    "one_sample_ttest",
+    "screening_anova",
+    "tost_one_sample",
+    "welch_from_summary",
+]

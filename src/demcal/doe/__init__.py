@@ -1,1 +1,23 @@
-"""demcal.doe"""
+"""demcal.doe: experimental designs (Plackett-Burman, Box-Behnken, CCD), coding between
+natural and coded units, steepest-ascent paths."""
+
+from demcal.doe.designs import (
+    PB_GENERATORS,
+    box_behnken,
+    central_composite,
+    plackett_burman,
+    to_coded,
+    to_natural,
+)
+from demcal.doe.steepest import select_step, steepest_ascent_path
+
+__all__ = [
+    "PB_GENERATORS",
+    "box_behnken",
+    "central_composite",
+    "plackett_burman",
+    "select_step",
+    "steepest_ascent_path",
+    "to_coded",
+    "to_natural",
+]

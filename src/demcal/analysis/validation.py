@@ -1,0 +1,126 @@
+"""Validation statistics: simulated replicates against a measured mean.
+
+- one-sample t-test: t = (x-bar - mu) / (s / sqrt(n)), df = n - 1, two-sided p
+  (Student 1908; scipy.stats.ttest_1samp);
+- Welch's test from summary statistics: t = (m1 - m2) / sqrt(s1^2/n1 + s2^2/n2),
+  df = (s1^2/n1 + s2^2/n2)^2 / ((s1^2/n1)^2/(n1-1) + (s2^2/n2)^2/(n2-1))
+  (Welch 1947; scipy.stats.ttest_ind_from_stats with equal_var=False);
+- equivalence, two one-sided tests (TOST, Schuirmann 1987): with margin d,
+  t_lower = (x-bar - mu + d) / se tests H0: x-bar - mu <= -d, t_upper = (x-bar - mu - d) /
+  se tests H0: x-bar - mu >= d; p_TOST = max of the two one-sided p. Equivalence within
+  +-d is shown when p_TOST < alpha.
+
+"Not significantly different" (a large t-test p) is absence of evidence of a difference,
+often from too few replicates; only TOST can show that two means agree within a margin.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from demcal.errors import InputError
+
+
+def _sample(sample, field="sample"):
+    try:
+        x = np.asarray(sample, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError(field, "values must be numbers") from None
+    if x.size < 2:
+        raise InputError(field, f"need at least 2 values, got {x.size}")
+    if not np.all(np.isfinite(x)):
+        raise InputError(field, "values must be finite")
+    if np.std(x) == 0:
+        raise InputError(field, "all values are equal; the standard deviation is zero")
+    return x
+
+
+def one_sample_ttest(sample, mu) -> dict:
+    """Two-sided one-sample t-test; returns mean, sd, n, t, df, p, mean_diff."""
+    from scipy import stats
+
+    x = _sample(sample)
+    r = stats.ttest_1samp(x, float(mu))
+    return {"mean": float(x.mean()), "sd": float(x.std(ddof=1)), "n": int(x.size),
+            "mu": float(mu), "mean_diff": float(x.mean() - mu),
+            "t": float(r.statistic), "df": float(x.size - 1), "p": float(r.pvalue)}
+
+
+def welch_from_summary(m1, s1, n1, m2, s2, n2) -> dict:
+    """Welch's unequal-variance t-test from (mean, SD, n) of two groups."""
+    from scipy import stats
+
+    for name, v in (("n1", n1), ("n2", n2)):
+        if int(v) != v or v < 2:
+            raise InputError(name, f"group size must be an integer >= 2, got {v}")
+    for name, v in (("s1", s1), ("s2", s2)):
+        if not v > 0:
+            raise InputError(name, f"standard deviation must be > 0, got {v}")
+    v1, v2 = s1**2 / n1, s2**2 / n2
+    df = (v1 + v2) ** 2 / (v1**2 / (n1 - 1) + v2**2 / (n2 - 1))
+    r = stats.ttest_ind_from_stats(m1, s1, int(n1), m2, s2, int(n2), equal_var=False)
+    return {"mean_diff": float(m1 - m2), "se": math.sqrt(v1 + v2),
+            "t": float(r.statistic), "df": float(df), "p": float(r.pvalue)}
+
+
+def tost_one_sample(sample, mu, margin, alpha=0.05) -> dict:
+    """TOST equivalence of the sample mean to ``mu`` within ``+-margin``."""
+    from scipy import stats
+
+    if not margin > 0:
+        raise InputError("margin", f"must be > 0, got {margin}")
+    x = _sample(sample)
+    n = x.size
+    se = x.std(ddof=1) / math.sqrt(n)
+    d = x.mean() - mu
+    t_lo = (d + margin) / se
+    t_hi = (d - margin) / se
+    p_lo = float(stats.t.sf(t_lo, n - 1))
+    p_hi = float(stats.t.cdf(t_hi, n - 1))
+    p = max(p_lo, p_hi)
+    tq = stats.t.ppf(1 - alpha, n - 1)
+    return {"margin": float(margin), "t_lower": float(t_lo), "p_lower": p_lo,
+            "t_upper": float(t_hi), "p_upper": p_hi, "df": float(n - 1), "p": p,
+            "ci90": [float(d - tq * se), float(d + tq * se)], "equivalent": bool(p < alpha)}
+
+
+def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0.05) -> dict:
+    """Simulated replicates vs a measurement (mean, SD, n): tests and a plain verdict.
+
+    Returns ``{"one_sample", "welch", "tost" (or None), "alpha", "verdict"}``.
+    """
+    if not 0 < alpha < 1:
+        raise InputError("alpha", f"must be in (0, 1), got {alpha}")
+    x = _sample(sample)
+    one = one_sample_ttest(x, ref_mean)
+    welch = welch_from_summary(one["mean"], one["sd"], one["n"], float(ref_mean),
+                               float(ref_sd), ref_n)
+    tost = None if margin is None else tost_one_sample(x, ref_mean, float(margin), alpha)
+    diff = one["mean_diff"]
+    words = []
+    if one["p"] < alpha or welch["p"] < alpha:
+        which = [n for n, r in (("one-sample t", one), ("Welch", welch)) if r["p"] < alpha]
+        words.append(
+            f"The simulated mean ({one['mean']:.4g}) differs significantly from the measured "
+            f"mean ({ref_mean:.4g}) by {diff:+.3g} ({' and '.join(which)} test p < {alpha:g}: "
+            f"one-sample p = {one['p']:.3g}, Welch p = {welch['p']:.3g})."
+        )
+    else:
+        words.append(
+            f"No significant difference was detected (one-sample p = {one['p']:.3g}, Welch "
+            f"p = {welch['p']:.3g}, n = {one['n']}); this does not show that the means agree."
+        )
+    if tost is None:
+        words.append("Equivalence was not tested (give a margin for TOST).")
+    elif tost["equivalent"]:
+        words.append(f"Equivalence within +-{margin:g} is shown (TOST p = {tost['p']:.3g}).")
+    else:
+        words.append(
+            f"Equivalence within +-{margin:g} is NOT shown (TOST p = {tost['p']:.3g} >= "
+            f"{alpha:g})."
+        )
+    return {"sample": [float(v) for v in x], "ref_mean": float(ref_mean), "ref_sd": float(ref_sd),
+            "ref_n": int(ref_n), "alpha": float(alpha), "one_sample": one, "welch": welch,
+            "tost": tost, "verdict": " ".join(words)}

@@ -1,0 +1,176 @@
+"""Bench-test reductions: repeated raw readings -> coefficient mean, SD and 95 % interval.
+
+Every reduction converts each reading to a coefficient first, then summarises
+(mean, sample SD with ddof = 1, two-sided 95 % Student-t interval of the mean:
+mean +- t_{0.975, n-1} SD / sqrt(n)).
+
+- static friction, inclined-plane slip: mu_s = tan(theta) (theta [deg] the slip angle);
+- restitution, free fall: e = sqrt(h_rebound / h_drop) (heights in the same unit; the
+  study's paper prints the ratio upside down, which would give e > 1);
+- rolling friction, incline roll (energy balance
+  m g sin(theta) S = mu_r m g cos(theta) S + mu_r m g L):
+  mu_r = S sin(theta) / (S cos(theta) + L), S slope length, L horizontal roll distance;
+- grain true density = m_1000 / (1000 V), V the ellipsoid volume pi/6 L W T.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from demcal.errors import InputError
+
+#: below this a cereal "particle density" [kg/m3] looks like a bulk density
+BULK_DENSITY_SUSPECT_BELOW = 1100.0
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """Summary of repeated readings: mean, SD (ddof=1), n, 95 % CI of the mean (lo, hi)."""
+
+    mean: float
+    sd: float
+    n: int
+    ci95: tuple[float, float] | None
+    values: tuple[float, ...] = ()
+
+    def to_dict(self):
+        sd = self.sd if math.isfinite(self.sd) else None
+        return {"mean": self.mean, "sd": sd, "n": self.n,
+                "ci95": None if self.ci95 is None else list(self.ci95),
+                "values": list(self.values)}
+
+
+def summarize(values, field="values") -> Reduction:
+    """Mean, SD and 95 % t-interval of finite readings."""
+    from scipy import stats
+
+    x = _array(values, field)
+    n = x.size
+    m = float(x.mean())
+    if n < 2:
+        return Reduction(m, float("nan"), n, None, tuple(map(float, x)))
+    sd = float(x.std(ddof=1))
+    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    return Reduction(m, sd, n, (m - half, m + half), tuple(map(float, x)))
+
+
+def _array(values, field):
+    try:
+        x = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise InputError(field, "readings must be numbers") from None
+    if x.size == 0:
+        raise InputError(field, "need at least one reading")
+    if not np.all(np.isfinite(x)):
+        raise InputError(field, "readings must be finite")
+    return x
+
+
+def static_friction(angles_deg) -> Reduction:
+    """mu_s = tan(theta) from slip angles theta [deg], 0 < theta < 90."""
+    th = _array(angles_deg, "angles_deg")
+    if np.any((th <= 0) | (th >= 90)):
+        raise InputError("angles_deg", "slip angles must lie in (0, 90) deg")
+    return summarize(np.tan(np.radians(th)))
+
+
+def restitution(h_drop, h_rebound) -> Reduction:
+    """e = sqrt(h_rebound / h_drop); ``h_drop`` scalar or one per rebound reading."""
+    hr = _array(h_rebound, "h_rebound")
+    hd = np.broadcast_to(_array(h_drop, "h_drop"), hr.shape)
+    if np.any(hd <= 0) or np.any(hr < 0):
+        raise InputError("h_drop", "drop heights must be > 0 and rebound heights >= 0")
+    if np.any(hr > hd):
+        raise InputError("h_rebound", "a rebound height exceeds the drop height (e > 1); "
+                         "are the two heights swapped?")
+    return summarize(np.sqrt(hr / hd))
+
+
+def rolling_friction(theta_deg, S, L) -> Reduction:
+    """mu_r = S sin(theta) / (S cos(theta) + L) per reading; S, L same unit."""
+    L = _array(L, "L")
+    th = np.broadcast_to(_array(theta_deg, "theta_deg"), L.shape)
+    S = np.broadcast_to(_array(S, "S"), L.shape)
+    if np.any((th <= 0) | (th >= 90)):
+        raise InputError("theta_deg", "incline angles must lie in (0, 90) deg")
+    if np.any(S <= 0) or np.any(L < 0):
+        raise InputError("S", "slope length must be > 0 and roll distance L >= 0")
+    t = np.radians(th)
+    return summarize(S * np.sin(t) / (S * np.cos(t) + L))
+
+
+@dataclass
+class GrainFigures:
+    """Grain figures (SI): single-grain mass [kg], ellipsoid volume [m3], true density
+    [kg/m3] (a Reduction over the 1000-grain mass samples), bulk porosity, warnings."""
+
+    grain_mass_kg: float
+    volume_m3: float
+    true_density: Reduction
+    bulk_density: float | None
+    porosity: float | None
+    particle_density_given: float | None
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self):
+        return {"grain_mass_kg": self.grain_mass_kg, "volume_m3": self.volume_m3,
+                "true_density_kg_m3": self.true_density.to_dict(),
+                "bulk_density_kg_m3": self.bulk_density, "porosity": self.porosity,
+                "particle_density_given_kg_m3": self.particle_density_given,
+                "warnings": list(self.warnings)}
+
+
+def check_particle_density(density, field="density") -> str | None:
+    """A warning text when a cereal "particle density" [kg/m3] looks like a bulk density."""
+    d = float(density)
+    if d < BULK_DENSITY_SUSPECT_BELOW:
+        return (f"{field} = {d:g} kg/m3 is below {BULK_DENSITY_SUSPECT_BELOW:g} kg/m3: for a "
+                "cereal kernel this looks like a bulk density (grains plus voids), not the "
+                "kernel's true density (typically 1300-1400 kg/m3 for wheat)")
+    return None
+
+
+def grain_figures(thousand_grain_mass_g, length_mm, width_mm, thickness_mm,
+                  particle_density=None, bulk_density=None, warn=True) -> GrainFigures:
+    """True density of a kernel from its 1000-grain mass and tri-axial sizes.
+
+    rho = (m_1000 / 1000) / V, V = pi/6 L W T (ellipsoid with axes L, W, T).
+    ``thousand_grain_mass_g`` may hold several samples [g]; sizes are means [mm].
+    ``particle_density`` [kg/m3], a density someone calls the particle density, is checked
+    (:func:`check_particle_density`); ``bulk_density`` [kg/m3] gives the bed porosity
+    1 - rho_bulk / rho_true.
+    """
+    m = _array(thousand_grain_mass_g, "thousand_grain_mass_g")
+    dims = [float(_array(v, n)[0]) for v, n in
+            ((length_mm, "length_mm"), (width_mm, "width_mm"), (thickness_mm, "thickness_mm"))]
+    if np.any(m <= 0) or min(dims) <= 0:
+        raise InputError("grain", "masses and sizes must be > 0")
+    vol = math.pi / 6 * dims[0] * dims[1] * dims[2] * 1e-9
+    rho = summarize(m * 1e-3 / 1000 / vol)
+    notes = []
+    if rho.mean < BULK_DENSITY_SUSPECT_BELOW:
+        notes.append(f"the ellipsoid estimate of the true density, {rho.mean:.0f} kg/m3, is "
+                     "below typical wheat kernel densities (1300-1400 kg/m3): the ellipsoid "
+                     "pi/6 L W T overestimates the kernel volume (crease, tapered ends), or "
+                     "the sizes and mass do not belong together")
+    if particle_density is not None:
+        w = check_particle_density(particle_density, "particle density")
+        if w:
+            notes.append(w)
+    por = None
+    if bulk_density is not None:
+        por = 1 - float(bulk_density) / rho.mean
+        if por < 0.25:
+            notes.append(f"bulk density {float(bulk_density):g} kg/m3 against the true density "
+                         f"gives a porosity of {por:.2f}, implausibly low for a grain bed "
+                         "(about 0.35-0.45)")
+    if warn:
+        for w in notes:
+            warnings.warn(w, UserWarning, stacklevel=2)
+    return GrainFigures(float(m.mean() * 1e-6), vol, rho,
+                        None if bulk_density is None else float(bulk_density), por,
+                        None if particle_density is None else float(particle_density), notes)

@@ -1,0 +1,68 @@
+"""t-tests and TOST against the textbook formulas evaluated by hand."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from demcal.analysis import (
+    compare_to_measurement,
+    one_sample_ttest,
+    tost_one_sample,
+    welch_from_summary,
+)
+from demcal.errors import InputError
+
+SIM = [27.57, 27.25, 26.83]
+
+
+def test_one_sample_by_hand():
+    x = np.array(SIM)
+    m, s, n = x.mean(), x.std(ddof=1), 3
+    t = (m - 28.30) / (s / math.sqrt(n))
+    p = 2 * (1 - stats.t.cdf(abs(t), n - 1))
+    r = one_sample_ttest(SIM, 28.30)
+    assert np.isclose(r["t"], t) and np.isclose(r["p"], p) and r["df"] == 2
+    assert np.isclose(t, -5.0560, atol=1e-3)
+
+
+def test_welch_by_hand():
+    m1, s1, n1, m2, s2, n2 = 27.2167, 0.3711, 3, 28.30, 0.25, 10
+    v1, v2 = s1**2 / n1, s2**2 / n2
+    t = (m1 - m2) / math.sqrt(v1 + v2)
+    df = (v1 + v2) ** 2 / (v1**2 / (n1 - 1) + v2**2 / (n2 - 1))
+    p = 2 * (1 - stats.t.cdf(abs(t), df))
+    r = welch_from_summary(m1, s1, n1, m2, s2, n2)
+    assert np.isclose(r["t"], t) and np.isclose(r["df"], df) and np.isclose(r["p"], p)
+
+
+def test_tost_by_hand():
+    x = np.array([10.1, 9.9, 10.05, 9.95, 10.0, 10.02])
+    se = x.std(ddof=1) / math.sqrt(len(x))
+    d = x.mean() - 10.0
+    p1 = 1 - stats.t.cdf((d + 0.2) / se, len(x) - 1)
+    p2 = stats.t.cdf((d - 0.2) / se, len(x) - 1)
+    r = tost_one_sample(x, 10.0, 0.2)
+    assert np.isclose(r["p"], max(p1, p2)) and r["equivalent"]
+
+
+def test_verdict_never_calls_non_significance_equivalence():
+    # big scatter, n = 3: no significant difference, but nothing shown either
+    r = compare_to_measurement([25.0, 28.0, 31.0], 28.3, 0.25, 10, margin=0.5)
+    assert r["one_sample"]["p"] > 0.05 and not r["tost"]["equivalent"]
+    assert "does not show that the means agree" in r["verdict"]
+    assert "NOT shown" in r["verdict"]
+    r = compare_to_measurement([25.0, 28.0, 31.0], 28.3, 0.25, 10)
+    assert "not tested" in r["verdict"] and r["tost"] is None
+    r = compare_to_measurement(SIM, 28.3, 0.25, 10, margin=0.5)
+    assert "differs significantly" in r["verdict"]
+
+
+def test_bad_inputs():
+    with pytest.raises(InputError, match="at least 2"):
+        one_sample_ttest([1.0], 0)
+    with pytest.raises(InputError, match="margin"):
+        tost_one_sample(SIM, 28.3, 0)
+    with pytest.raises(InputError, match="n2"):
+        welch_from_summary(1, 1, 3, 1, 1, 1)

@@ -1,0 +1,41 @@
+"""CLI: JSON shapes and bad-input exits, in process via demcal.cli.main.main."""
+
+import json
+import math
+
+import numpy as np
+from scipy import stats
+
+from demcal.cli.main import main
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_ttest_json_shape_and_values(capsys):
+    rc, out, _ = run(capsys, "stats", "ttest", "--sample", "1.0,2.0,3.0", "--ref-mean", "2.5",
+                     "--ref-sd", "0.5", "--ref-n", "10", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    for k in ("one_sample", "welch"):
+        assert {"t", "df", "p"} <= set(d[k])
+    t = (2.0 - 2.5) / (1.0 / math.sqrt(3))
+    assert np.isclose(d["one_sample"]["t"], t)
+    assert np.isclose(d["one_sample"]["p"], 2 * stats.t.sf(abs(t), 2))
+    assert "verdict" in d
+
+
+def test_ttest_with_margin(capsys):
+    rc, out, _ = run(capsys, "stats", "ttest", "--sample", "27.57,27.25,26.83", "--ref-mean",
+                     "28.30", "--ref-sd", "0.25", "--ref-n", "10", "--margin", "0.5", "--json")
+    d = json.loads(out)
+    assert rc == 0 and d["tost"]["equivalent"] is False
+
+
+def test_ttest_bad_sample_exits_nonzero_without_output(capsys):
+    rc, out, err = run(capsys, "stats", "ttest", "--sample", "1.0,abc", "--ref-mean", "2",
+                       "--ref-sd", "1", "--ref-n", "5", "--json")
+    assert rc == 2 and out == "" and "--sample" in err
