@@ -1,0 +1,90 @@
+"""Campaign presets: the study-sized ("faithful") campaign and a quick one.
+
+A preset overrides a few settings of a study (grains per pile, the wheat shear
+modulus of the simulations, replicates per design point, validation replicates,
+extra virtual-test options). The study file may define or refine presets in
+``[presets.NAME]``; its fields win over the built-in ones below.
+
+- ``faithful``: what the 2025 study did: 600 grains per pile, 3 replicates per design
+  point, 3 validation simulations; the wheat shear modulus reduced to 1e7 Pa as in the
+  reference funnel case (the study's EDEM value is not published).
+- ``quick``: the whole workflow on a 2-core machine in under half an hour: ~160 grains,
+  shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step), one replicate per design
+  point (validation keeps 3 so that its t-test has degrees of freedom). Its numbers
+  are a demonstration of the workflow, not a calibration: the report says QUICK PRESET.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import replace
+
+from demcal.defaults import WHEAT_SIMULATION_SHEAR_MODULUS
+from demcal.errors import InputError
+
+from .schema import Preset, Study
+
+BUILTIN: dict[str, Preset] = {
+    "faithful": Preset(
+        name="faithful",
+        label="FAITHFUL PRESET (study-sized campaign)",
+        n_grains=600,
+        shear_modulus=WHEAT_SIMULATION_SHEAR_MODULUS,
+        replicates=3,
+        validation_replicates=3,
+    ),
+    "quick": Preset(
+        name="quick",
+        label="QUICK PRESET (reduced grains, shear modulus and replicates: "
+        "a demonstration of the workflow, not a calibration)",
+        n_grains=160,
+        shear_modulus=2.0e6,
+        replicates=1,
+        validation_replicates=3,
+    ),
+}
+
+
+def resolve_preset(study: Study, name: str | None = None) -> Preset:
+    """The preset ``name`` (default: the study's) with the study's overrides merged in."""
+    name = name or study.preset
+    base = BUILTIN.get(name)
+    own = study.presets.get(name)
+    if base is None and own is None:
+        known = sorted(set(BUILTIN) | set(study.presets))
+        raise InputError("--preset", f"unknown preset {name!r}; presets: {', '.join(known)}")
+    if base is None:
+        return own
+    if own is None:
+        return base
+    merged = {k: v for k, v in own.__dict__.items() if v not in (None, "", {})}
+    opts = {**base.options, **own.options}
+    merged.pop("options", None)
+    return replace(base, **merged, options=opts)
+
+
+def apply_preset(study: Study, name: str | None = None) -> tuple[Study, Preset]:
+    """Return the study as the preset runs it, and the resolved preset."""
+    p = resolve_preset(study, name)
+    vt = study.virtual_test
+    opts = copy.deepcopy(vt.options)
+    opts.update(copy.deepcopy(p.options))
+    vt = replace(
+        vt,
+        n_grains=p.n_grains if p.n_grains is not None else vt.n_grains,
+        shear_modulus=p.shear_modulus if p.shear_modulus is not None else vt.shear_modulus,
+        options=opts,
+    )
+    stages = study.stages
+    if p.validation_replicates is not None:
+        stages = replace(
+            stages, validation=replace(stages.validation, replicates=p.validation_replicates)
+        )
+    s = replace(
+        study,
+        virtual_test=vt,
+        stages=stages,
+        replicates=p.replicates if p.replicates is not None else study.replicates,
+        preset=p.name,
+    )
+    return s, p

@@ -1,0 +1,190 @@
+"""Virtual tests a campaign can run, and the picklable task a worker executes.
+
+A *virtual test* is a function ``fn(**kwargs) -> result`` where ``result`` is a dict
+or has ``to_dict()``; the campaign passes ``plate``, ``n_grains``, ``seed``, ``pairs``
+(``{"PAIR.PROPERTY": value}`` for every calibrated coefficient), ``shear_modulus``,
+the study's ``options``, and -- when the function accepts them -- ``progress`` (a
+callback) and ``out_dir`` (a folder for pictures). ``"repose"`` (the funnel pile,
+:func:`demcal.virtual.repose.run_repose`) ships; tests register cheap stand-ins with
+:func:`register`. Functions must be importable module-level functions so that they
+pickle by reference into worker processes.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class VirtualTest:
+    """A registered virtual test: its function and the version that enters run hashes."""
+
+    name: str
+    fn: Callable[..., Any]
+    version: Callable[[], str] | str
+
+    def engine_version(self) -> str:
+        return self.version() if callable(self.version) else str(self.version)
+
+
+def _repose(**kw):
+    from demcal.virtual.repose import run_repose
+
+    return run_repose(**kw)
+
+
+def _demcal_version() -> str:
+    import demcal
+
+    v = f"demcal {demcal.__version__}"
+    try:  # the engine may declare its own version; importing demcal.dem is light
+        import demcal.dem as dem
+
+        ev = getattr(dem, "__version__", None) or getattr(dem, "ENGINE_VERSION", None)
+        if ev:
+            v += f"; engine {ev}"
+    except Exception:  # pragma: no cover - engine not importable: the run will say why
+        pass
+    return v
+
+
+REGISTRY: dict[str, VirtualTest] = {
+    "repose": VirtualTest("repose", _repose, _demcal_version),
+}
+
+
+def register(name: str, fn: Callable[..., Any], version: str = "0") -> None:
+    """Register (or replace) a virtual test under ``name``."""
+    REGISTRY[name] = VirtualTest(name, fn, version)
+
+
+def get_test(name: str) -> VirtualTest:
+    from demcal.errors import InputError
+
+    if name not in REGISTRY:
+        raise InputError(
+            "virtual_test.name", f"unknown virtual test {name!r}; known: {', '.join(REGISTRY)}"
+        )
+    return REGISTRY[name]
+
+
+class ProgressFile:
+    """A progress callback that a worker calls; writes ``{"t": simulated s, ...}`` to a file.
+
+    Written atomically (temporary file + rename) at most every ``every`` wall seconds, so
+    the main process can poll a folder of these without locks. Accepts what a test
+    hands it: a number (simulated seconds), a dict (``t``/``time``/``simulated_s``,
+    ``t_end``) or an object with such attributes.
+    """
+
+    def __init__(self, path: str | os.PathLike, every: float = 1.0):
+        self.path = str(path)
+        self.every = every
+        self._last = 0.0
+
+    def __call__(self, *args, **kwargs):
+        now = time.monotonic()
+        if now - self._last < self.every:
+            return
+        self._last = now
+        info = _progress_info(args, kwargs)
+        tmp = self.path + ".tmp"
+        try:
+            with open(tmp, "w") as fh:
+                json.dump(info, fh)
+            os.replace(tmp, self.path)
+        except OSError:  # progress is best effort; the run must not die of it
+            pass
+
+
+def _progress_info(args, kwargs) -> dict:
+    src: Any = kwargs or (args[0] if args else {})
+    if len(args) >= 2 and all(isinstance(a, int | float) for a in args[:2]):
+        return {"t": float(args[0]), "t_end": float(args[1])}
+    if isinstance(src, int | float):
+        return {"t": float(src)}
+    get = src.get if isinstance(src, dict) else (lambda k, _s=src: getattr(_s, k, None))
+    out = {}
+    for key in ("t", "time", "simulated_s", "sim_time"):
+        v = get(key)
+        if isinstance(v, int | float):
+            out["t"] = float(v)
+            break
+    for key in ("t_end", "end", "total"):
+        v = get(key)
+        if isinstance(v, int | float):
+            out["t_end"] = float(v)
+            break
+    for key in ("inserted", "n_bodies", "stage", "phase"):
+        v = get(key)
+        if isinstance(v, int | float | str):
+            out[key] = v
+    return out
+
+
+def _accepts(fn, name: str) -> bool:
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return name in sig.parameters or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values()
+    )
+
+
+def _plain(x):
+    """JSON-safe copy of a result (numpy scalars/arrays to Python, paths to str)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, Path):
+        return str(x)
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    if isinstance(x, float | int | str | bool) or x is None:
+        return x
+    return str(x)
+
+
+def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None = None,
+                out_dir: str | None = None) -> dict:
+    """Run one simulation in a worker; never raises (failures come back as text).
+
+    Returns ``{"status": "done"|"failed", "responses": dict|None, "error": str|None,
+    "wall_s": float, "host": str, "pid": int}``. The worker computes only; the main
+    process writes the store.
+    """
+    t0 = time.perf_counter()
+    kw = dict(kwargs)
+    if progress_path and _accepts(fn, "progress"):
+        kw["progress"] = ProgressFile(progress_path)
+    if out_dir and _accepts(fn, "out_dir"):
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        kw["out_dir"] = out_dir
+    try:
+        res = fn(**kw)
+        d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
+        out = {"status": "done", "responses": _plain(d), "error": None}
+    except Exception as exc:  # kept with its text in the store, retried next invocation
+        out = {
+            "status": "failed",
+            "responses": None,
+            "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}",
+        }
+    finally:
+        if progress_path:
+            try:
+                os.remove(progress_path)
+            except OSError:
+                pass
+    out.update(wall_s=time.perf_counter() - t0, host=os.uname().nodename, pid=os.getpid())
+    return out

@@ -1,0 +1,645 @@
+"""The study's workflow, run automatically on simulations kept in the store.
+
+Stages (each decision is appended to ``result["decisions"]`` with what, why and the
+numbers behind it):
+
+1. **Screening.** A Plackett-Burman design per group (piles on the group's plate), the
+   group's factors on its first columns, every other coefficient at its middle/bench
+   value; main-effects ANOVA; factors with p < alpha are significant. If none is, the
+   factor with the largest |effect| is carried on, and the report says so.
+2. **Steepest ascent**, group by group in the study's order. Each path runs through the
+   current point along the group's significant factors (the others held at their
+   current values), each factor moving ``step * b_i / max|b| * h_i`` per step (coded
+   coefficient ``b``, half range ``h``), toward the target: ascent when the first-order
+   model predicts less than the target at the current point, descent otherwise. Steps
+   outside the physical range (e in (0, 1], friction >= 0) are dropped. The step whose
+   mean response is nearest the target becomes the current point. A factor already
+   moved by an earlier group's path is held at that value.
+3. **Box-Behnken** (face-centred CCD for 2 factors, 3 levels for 1) on the chosen
+   group's significant factors, centred on its best step, +/- ``half_width_steps``
+   path steps of the leading factor in each factor's coded units; full quadratic
+   surface, then the hierarchically reduced one.
+4. **Inverse solve** of the surface for the target: the ridge, the solution nearest
+   the bench values (coded), the mean of random solutions; out-of-box answers are
+   flagged as extrapolation.
+5. **Validation**: the calibrated set simulated ``replicates`` times per plate,
+   one-sample t-test, Welch's test against the measurement's mean/SD/n, and TOST.
+
+Runs are simulated through the executor; a run's seed is ``stage base + 100000 x
+group/plate index + 100 x design point + replicate``, so changing the number of
+replicates or adding a stage keeps every other run's inputs, and its hash, unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demcal.errors import DemcalError
+
+from .presets import apply_preset
+from .progress import Progress
+from .schema import PROPERTIES, Study, check_property
+from .store import Store, canonical, input_hash
+from .tasks import execute_run, get_test
+
+
+class CampaignIncomplete(DemcalError):
+    """Some runs of a stage failed; they are kept in the store and retried next time."""
+
+
+@dataclass
+class RunSpec:
+    stage: str
+    design_point: str
+    replicate: int
+    seed: int
+    plate: str
+    parameters: dict[str, float]
+    inputs: dict
+    hash: str
+    picture: bool = False
+
+    @property
+    def label(self) -> str:
+        return f"{self.stage}/{self.design_point}/r{self.replicate} ({self.hash[:8]})"
+
+
+@dataclass
+class Campaign:
+    """One invocation of a study's campaign.
+
+    Parameters
+    ----------
+    study : the validated study (before its preset is applied).
+    store : the SQLite store (shared across invocations: the resume point).
+    executor : LocalExecutor / DaskExecutor / SerialExecutor.
+    preset : preset name (default: the study's).
+    out_dir : folder for per-run pictures and progress files.
+    stream : where progress goes (``None``: silent).
+    """
+
+    study: Study
+    store: Store
+    executor: Any
+    preset: str | None = None
+    out_dir: Path = Path("demcal-out")
+    stream: Any = None
+    progress_interval: float = 10.0
+    decisions: list[dict] = field(default_factory=list)
+
+    def __post_init__(self):
+        self.base_study = self.study
+        self.study, self.preset_obj = apply_preset(self.study, self.preset)
+        self.test = get_test(self.study.virtual_test.name)
+        self.engine_version = self.test.engine_version()
+        self.out_dir = Path(self.out_dir)
+        self.progress = Progress(
+            self.out_dir / "progress", workers=getattr(self.executor, "workers", 1),
+            stream=self.stream, interval=self.progress_interval,
+        )
+        self.n_computed = self.n_reused = self.n_failed = 0
+        self.set_by: dict[str, str] = {}  # PAIR.PROPERTY -> stage that chose its value
+
+    # ------------------------------------------------------------------ helpers
+    def decide(self, stage: str, what: str, why: str, **numbers) -> None:
+        self.decisions.append(
+            {"stage": stage, "what": what, "why": why, "numbers": _jsonable(numbers)}
+        )
+        self.progress.say(f"-> {stage}: {what} ({why})")
+
+    def spec(self, stage: str, point: str, rep: int, seed: int, plate: str,
+             params: dict[str, float], picture: bool = False) -> RunSpec:
+        vt = self.study.virtual_test
+        inputs = {
+            "test": vt.name,
+            "engine_version": self.engine_version,
+            "plate": plate,
+            "n_grains": vt.n_grains,
+            "seed": int(seed),
+            "shear_modulus": vt.shear_modulus,
+            "options": vt.options,
+            "pairs": {k: float(v) for k, v in sorted(params.items())},
+            "grain": self.study.grain.to_dict(),
+            "materials": {k: m.to_dict() for k, m in self.study.materials.items()},
+        }
+        return RunSpec(stage, point, rep, int(seed), plate, dict(params), inputs,
+                       input_hash(inputs), picture)
+
+    def _kwargs(self, s: RunSpec) -> dict:
+        vt = self.study.virtual_test
+        kw = {"plate": s.plate, "n_grains": vt.n_grains, "seed": s.seed,
+              "pairs": dict(s.parameters)}
+        if vt.shear_modulus is not None:
+            kw["shear_modulus"] = vt.shear_modulus
+        kw.update(vt.options)
+        return kw
+
+    def run_batch(self, name: str, specs: list[RunSpec], planned_left: int = 0) -> list[dict]:
+        """Responses of every spec: from the store when done, else computed now."""
+        todo, out = [], {}
+        for s in specs:
+            rec = self.store.get(s.hash)
+            if rec is not None and rec.status == "done":
+                out[s.hash] = rec.responses
+            elif s.hash not in {t.hash for t in todo}:
+                todo.append(s)
+        reused = len(specs) - len(todo)
+        self.n_reused += reused
+        self.progress.start_stage(name, len(specs), reused, planned_left)
+        futures = {}
+        failed = []
+        for s in todo:
+            self.store.mark_running(
+                s.hash, stage=s.stage, design_point=s.design_point, replicate=s.replicate,
+                seed=s.seed, test=self.test.name, plate=s.plate, parameters=s.parameters,
+                inputs=s.inputs, engine_version=self.engine_version,
+            )
+            run_dir = str(self.out_dir / "runs" / s.hash[:16]) if s.picture else None
+            f = self.executor.submit(
+                execute_run, self.test.fn, self._kwargs(s), self.progress.path_for(s.hash),
+                run_dir,
+            )
+            futures[f] = s
+            self.progress.submitted(s.hash, s.label)
+        for f in self.executor.as_completed(list(futures)):
+            s = futures[f]
+            try:
+                res = f.result()
+            except Exception as exc:  # the task itself never raises; a lost worker does
+                res = {"status": "failed", "responses": None,
+                       "error": f"{type(exc).__name__}: {exc}", "wall_s": None}
+            if res["status"] == "done":
+                resp = res["responses"] or {}
+                r = resp.get(self.study.target.response)
+                if not isinstance(r, int | float) or not math.isfinite(r):
+                    res = {**res, "status": "failed",
+                           "error": f"response {self.study.target.response!r} missing or not "
+                                    f"finite in the test's result: {r!r}"}
+            self.store.finish(s.hash, res)
+            self.progress.finished(s.hash, s.label, res)
+            if res["status"] == "done":
+                self.n_computed += 1
+                out[s.hash] = res["responses"]
+            else:
+                self.n_failed += 1
+                failed.append((s, res.get("error")))
+        if failed:
+            lines = "; ".join(f"{s.label}: {(e or '').splitlines()[0]}" for s, e in failed[:5])
+            raise CampaignIncomplete(
+                f"{len(failed)} run(s) of stage {name} failed (kept in the store with their "
+                f"error text; run the command again to retry them): {lines}"
+            )
+        return [out[s.hash] for s in specs]
+
+    def y(self, responses: list[dict]) -> np.ndarray:
+        return np.array([float(r[self.study.target.response]) for r in responses])
+
+    # ------------------------------------------------------------------ planning
+    def _planned(self, after: str) -> int:
+        """Rough number of runs in the stages after ``after`` (for the time-left estimate)."""
+        st = self.study.stages
+        R = self.study.replicates
+        n = {
+            "screening": sum(g.runs for g in st.screening) * R,
+            "steepest_ascent": sum(s.steps_back + s.steps_forward + 1
+                                   for s in st.steepest_ascent) * R,
+            "box_behnken": (15 if st.box_behnken else 0) * R,
+            "validation": st.validation.replicates * len(st.validation.plates),
+        }
+        order = list(n)
+        return sum(n[k] for k in order[order.index(after) + 1:])
+
+    # ------------------------------------------------------------------ stages
+    def run(self) -> dict:
+        t0 = time.time()
+        st = self.study
+        self.progress.say(
+            f"demcal calibrate: study {st.name!r}, preset {self.preset_obj.name} "
+            f"({self.preset_obj.label or 'as the study file sets'}), "
+            f"{st.virtual_test.n_grains} grains, {st.replicates} replicate(s), "
+            f"executor {getattr(self.executor, 'name', '?')} x{self.progress.workers}"
+        )
+        current = st.bench_parameters()
+        for f in st.factors:
+            current[f.key] = f.middle
+        self.start_point = dict(current)
+        try:
+            screening = self.stage_screening(current)
+            paths = {}
+            for sa in st.stages.steepest_ascent:
+                paths[sa.group] = self.stage_steepest(sa, screening[sa.group], current)
+            bbd = None
+            inverse = None
+            if st.stages.box_behnken is not None:
+                bbd = self.stage_box_behnken(paths[st.stages.box_behnken.group], current)
+                if bbd is not None:
+                    inverse = self.stage_inverse(bbd, current)
+            validation = self.stage_validation(current)
+        finally:
+            self.progress.close()
+        return {
+            "study": {"name": st.name, "title": st.title, "particle": st.particle,
+                      "target": st.target.to_dict(), "alpha": st.alpha,
+                      "replicates": st.replicates, "virtual_test": st.virtual_test.to_dict(),
+                      "factors": [f.to_dict() for f in st.factors],
+                      "materials": {k: m.to_dict() for k, m in st.materials.items()},
+                      "bench": {k: b.to_dict() for k, b in st.bench.items()}},
+            "preset": {"name": self.preset_obj.name, "label": self.preset_obj.label,
+                       **self.preset_obj.to_dict()},
+            "engine_version": self.engine_version,
+            "executor": {"name": getattr(self.executor, "name", "?"),
+                         "workers": self.progress.workers},
+            "decisions": self.decisions,
+            "screening": screening,
+            "steepest_ascent": paths,
+            "box_behnken": bbd,
+            "inverse_solve": inverse,
+            "validation": validation,
+            "calibrated": self.final_table(current),
+            "runs": {"computed": self.n_computed, "reused": self.n_reused,
+                     "failed": self.n_failed, "total": self.n_computed + self.n_reused},
+            "wall_s": time.time() - t0,
+        }
+
+    def stage_screening(self, current: dict[str, float]) -> dict:
+        from demcal.analysis import screening_anova
+        from demcal.doe import plackett_burman, to_natural
+
+        st = self.study
+        R = st.replicates
+        specs, plan = [], {}
+        for gi, g in enumerate(st.stages.screening):
+            facs = [st.factor(i) for i in g.factors]
+            D = plackett_burman(g.runs)[:, : len(facs)]
+            X = to_natural(D, [f.low for f in facs], [f.high for f in facs])
+            idx = []
+            for j, row in enumerate(X):
+                params = dict(current)
+                params.update({f.key: float(v) for f, v in zip(facs, row, strict=True)})
+                for r in range(R):
+                    seed = st.seeds.screening + 100000 * gi + 100 * j + r
+                    idx.append(len(specs))
+                    specs.append(self.spec(f"screening-{g.group}", f"pb{j + 1}", r, seed,
+                                           g.plate, params))
+            plan[g.group] = (facs, D, X, idx)
+        resp = self.run_batch("screening", specs, self._planned("screening"))
+        yall = self.y(resp)
+        out = {}
+        for g in st.stages.screening:
+            facs, D, X, idx = plan[g.group]
+            reps = yall[idx].reshape(len(D), R)
+            y = reps.mean(axis=1)
+            names = [f.id for f in facs]
+            sr = screening_anova(D, y, names)
+            sig = sr.significant(st.alpha)
+            tab = sr.table
+            if sig:
+                self.decide(
+                    f"screening {g.group}", f"significant factors: {', '.join(sig)}",
+                    f"p < alpha = {st.alpha:g} in the main-effects ANOVA",
+                    p={n: float(tab.loc[n, 'p']) for n in names},
+                    effect={n: float(tab.loc[n, 'effect']) for n in names},
+                )
+                reason = "significant"
+            else:
+                best = str(tab["effect"].abs().idxmax())
+                sig = [best]
+                self.decide(
+                    f"screening {g.group}",
+                    f"no factor significant; carrying on with {best} (largest |effect|)",
+                    f"every p >= alpha = {st.alpha:g}; the steepest ascent needs a direction, "
+                    f"and the largest effect is the best available one",
+                    p={n: float(tab.loc[n, 'p']) for n in names},
+                    effect={n: float(tab.loc[n, 'effect']) for n in names},
+                )
+                reason = "fallback: largest |effect|"
+            out[g.group] = {
+                "plate": g.plate,
+                "factors": names,
+                "keys": [f.key for f in facs],
+                "coded": D.tolist(),
+                "natural": X.tolist(),
+                "replicates": reps.tolist(),
+                "response": y.tolist(),
+                "anova": sr.to_dict(),
+                "significant": sig,
+                "selection": reason,
+                "hashes": [specs[i].hash for i in idx],
+            }
+        return out
+
+    def _physical(self, key: str, v: float) -> bool:
+        prop = key.rsplit(".", 1)[1]
+        try:
+            check_property(key, prop, v)
+        except DemcalError:
+            return False
+        return True
+
+    def stage_steepest(self, sa, scr: dict, current: dict[str, float]) -> dict:
+        from demcal.doe import select_step, steepest_ascent_path
+
+        st = self.study
+        g = st.group(sa.group)
+        gi = [x.group for x in st.stages.screening].index(sa.group)
+        label = f"steepest ascent {sa.group}"
+        anova = {f["factor"]: f for f in scr["anova"]["factors"]}
+        facs = [st.factor(i) for i in g.factors]
+        held = [i for i in scr["significant"] if self.set_by.get(st.factor(i).key)]
+        move = [i for i in scr["significant"] if i not in held]
+        if held:
+            self.decide(label, f"holding {', '.join(held)} at the values an earlier path chose",
+                        "a factor is moved by the first path that finds it significant",
+                        held={i: current[st.factor(i).key] for i in held})
+        if not move:
+            self.decide(label, "no path walked", "every significant factor is already set")
+            return {"group": sa.group, "factors": [], "steps": [], "best": None}
+        # first-order prediction at the current point, from all of the group's factors
+        coded_now = {f.id: (current[f.key] - f.middle) / f.half_range for f in facs}
+        pred = scr["anova"]["intercept"] + sum(anova[i]["coef"] * coded_now[i] for i in anova)
+        sign = 1 if pred < st.target.mean else -1
+        mf = [st.factor(i) for i in move]
+        coefs = np.array([anova[i]["coef"] for i in move])
+        center = np.array([current[f.key] for f in mf])
+        halfr = np.array([f.half_range for f in mf])
+        n = sa.steps_back + sa.steps_forward + 1
+        path = steepest_ascent_path(coefs, center, halfr, n, sign=sign, rate=sa.step,
+                                    start=-sa.steps_back, names=move)
+        delta = sign * sa.step * coefs / np.max(np.abs(coefs)) * halfr
+        self.decide(
+            label,
+            f"{'ascent' if sign > 0 else 'descent'} along {', '.join(move)} from the current "
+            f"point, {n} steps ({sa.steps_back} back, {sa.steps_forward} forward)",
+            f"the first-order model predicts {pred:.3f} at the current point, "
+            f"{'below' if sign > 0 else 'above'} the target {st.target.mean:g}; each factor "
+            f"moves in proportion to its coefficient",
+            predicted_at_start=pred, coef={i: float(c) for i, c in zip(move, coefs, strict=True)},
+            step={f.key: float(d) for f, d in zip(mf, delta, strict=True)},
+        )
+        steps, dropped = [], []
+        for _, row in path.iterrows():
+            vals = {f.key: float(row[f.id]) for f in mf}
+            bad = [k for k, v in vals.items() if not self._physical(k, v)]
+            if bad:
+                dropped.append({"step": int(row["step"]), "outside": bad})
+                continue
+            steps.append((int(row["step"]), vals))
+        if dropped:
+            self.decide(label, f"dropped {len(dropped)} step(s) outside the physical range",
+                        "restitution must stay in (0, 1] and friction >= 0", dropped=dropped)
+        if not steps:
+            self.decide(label, "no path walked", "every step is outside the physical range")
+            return {"group": sa.group, "factors": move, "steps": [], "best": None}
+        R = st.replicates
+        specs = []
+        for j, (k, vals) in enumerate(steps):
+            params = {**current, **vals}
+            for r in range(R):
+                seed = st.seeds.steepest_ascent + 100000 * gi + 100 * j + r
+                specs.append(self.spec(f"steepest-{sa.group}", f"step{k:+d}", r, seed,
+                                       g.plate, params))
+        y = self.y(self.run_batch(label, specs, self._planned("steepest_ascent"))).reshape(-1, R)
+        means = y.mean(axis=1)
+        b = select_step(means, st.target.mean)
+        best_step, best_vals = steps[b]
+        current.update(best_vals)
+        for k in best_vals:
+            self.set_by[k] = label
+        at_end = b in (0, len(steps) - 1) and len(steps) > 1
+        self.decide(
+            label,
+            f"best step {best_step:+d}: "
+            + ", ".join(f"{k} = {v:.4g}" for k, v in best_vals.items()),
+            f"its mean response {means[b]:.3f} is the nearest to the target "
+            f"{st.target.mean:g} (|deviation| {abs(means[b] - st.target.mean):.3f})"
+            + ("; it is at the end of the path, so the target may lie beyond it" if at_end
+               else ""),
+            means=means.tolist(), best=best_step,
+        )
+        return {
+            "group": sa.group, "plate": g.plate, "factors": move,
+            "keys": [f.key for f in mf], "direction": sign, "rate": sa.step,
+            "delta": delta.tolist(), "predicted_at_start": pred,
+            "steps": [{"step": k, "values": v, "replicates": y[j].tolist(),
+                       "mean": float(means[j])} for j, (k, v) in enumerate(steps)],
+            "best": best_step, "best_index": b, "dropped": dropped,
+            "hashes": [s.hash for s in specs],
+        }
+
+    def stage_box_behnken(self, path: dict, current: dict[str, float]) -> dict | None:
+        from demcal.analysis import ResponseSurface
+        from demcal.doe import box_behnken, central_composite, to_natural
+
+        st = self.study
+        bb = st.stages.box_behnken
+        g = st.group(bb.group)
+        label = f"box-behnken {bb.group}"
+        scr_sig = [i for i in g.factors if i in (path.get("factors") or [])]
+        if not scr_sig:
+            self.decide(label, "skipped", "the group's path moved no factor; nothing to model")
+            return None
+        facs = [st.factor(i) for i in scr_sig]
+        k = len(facs)
+        hw = np.array([bb.half_width_steps * path["rate"] * f.half_range for f in facs])
+        centre = np.array([current[f.key] for f in facs])
+        lo, hi = centre - hw, centre + hw
+        for j, f in enumerate(facs):  # keep the box physical: shift it, do not shrink it
+            if f.property == "restitution" and hi[j] > 1.0:
+                lo[j], hi[j] = lo[j] - (hi[j] - 1.0), 1.0
+            if lo[j] < 0.0:
+                lo[j], hi[j] = 1e-6, hi[j] - lo[j] + 1e-6
+        if k >= 3:
+            D = box_behnken(k, center_points=bb.center_points)
+            kind = f"Box-Behnken, {k} factors, {bb.center_points} centre points"
+        elif k == 2:
+            D = central_composite(2, center_points=bb.center_points, alpha="face")
+            kind = f"face-centred central composite (a Box-Behnken needs 3 factors), " \
+                   f"{bb.center_points} centre points"
+        else:
+            D = np.array([[-1.0], [1.0]] + [[0.0]] * max(bb.center_points, 1) + [[-0.5], [0.5]])
+            kind = "5-level one-factor design (a Box-Behnken needs 3 factors)"
+        X = to_natural(D, lo, hi)
+        self.decide(
+            label, f"{kind}: {len(D)} runs on {', '.join(scr_sig)}",
+            f"centred on the best path step, +/- {bb.half_width_steps:g} x the path's step "
+            f"of the leading factor (in each factor's coded units)",
+            centre={f.key: float(c) for f, c in zip(facs, centre, strict=True)},
+            low={f.key: float(v) for f, v in zip(facs, lo, strict=True)},
+            high={f.key: float(v) for f, v in zip(facs, hi, strict=True)},
+        )
+        R = st.replicates
+        gi = [x.group for x in st.stages.screening].index(bb.group)
+        specs = []
+        for j, row in enumerate(X):
+            params = {**current, **{f.key: float(v) for f, v in zip(facs, row, strict=True)}}
+            for r in range(R):
+                seed = st.seeds.box_behnken + 100000 * gi + 100 * j + r
+                specs.append(self.spec(f"bbd-{bb.group}", f"bbd{j + 1}", r, seed, g.plate,
+                                       params))
+        y = self.y(self.run_batch(label, specs, self._planned("box_behnken"))).reshape(-1, R)
+        ym = y.mean(axis=1)
+        names = [f.id for f in facs]
+        full = ResponseSurface(model="quadratic").fit(D, ym, names)
+        reduced = full.reduce(st.alpha)
+        use, why = (reduced, "reduced by hierarchical backward elimination at alpha") \
+            if bb.model == "reduced" else (full, "the study file asks for the full model")
+        if len(use.terms_) <= 1:
+            use, why = full, "the reduced model kept no factor term; the full model is used"
+        self.decide(
+            label,
+            f"surface for the inverse solve: {'reduced' if use is reduced else 'full'} "
+            f"({len(use.terms_) - 1} terms): {use.equation()}",
+            why + f"; full model R2 = {full.r2_:.3f}, adj R2 = {full.adj_r2_:.3f}, p = "
+            f"{full.p_:.3g}",
+            full_r2=full.r2_, full_adj_r2=full.adj_r2_, full_p=full.p_,
+            reduced_terms=list(reduced.terms_["term"]),
+        )
+        return {
+            "group": bb.group, "plate": g.plate, "factors": names,
+            "keys": [f.key for f in facs], "kind": kind, "low": lo.tolist(),
+            "high": hi.tolist(), "centre": centre.tolist(), "coded": D.tolist(),
+            "natural": X.tolist(), "replicates": y.tolist(), "response": ym.tolist(),
+            "full": full.to_dict(), "reduced": reduced.to_dict(),
+            "used": "reduced" if use is reduced else "full",
+            "used_terms": list(use.terms_["term"][1:]),
+            "hashes": [s.hash for s in specs],
+            "_surface": use,
+        }
+
+    def stage_inverse(self, bbd: dict, current: dict[str, float]) -> dict:
+        from demcal.analysis import inverse_solve
+        from demcal.doe import to_coded, to_natural
+
+        st = self.study
+        inv_cfg = st.stages.inverse_solve
+        surface = bbd.pop("_surface")
+        lo, hi = np.array(bbd["low"]), np.array(bbd["high"])
+        bench = st.bench_parameters()
+        ref = to_coded(np.array([bench[k] for k in bbd["keys"]]), lo, hi)
+        inv = inverse_solve(surface, st.target.mean, bounds=(-1, 1), reference=ref,
+                            n_random=inv_cfg.n_random, random_state=st.seeds.inverse_solve)
+        label = "inverse solve"
+        choice = inv_cfg.choice
+        if choice == "nearest" and inv.nearest_ is not None:
+            x = np.asarray(inv.nearest_)
+            why = "the solution of surface = target nearest the bench values (coded distance)"
+        elif inv.mean_random_ is not None:
+            x = np.asarray(inv.mean_random_)
+            why = (f"the mean of {len(inv.random_)} random solutions (the study's method)"
+                   if choice == "mean_random" else "no nearest solution; mean of random ones")
+        else:
+            grid = np.random.default_rng(st.seeds.inverse_solve).uniform(
+                -1, 1, (20000, len(lo)))
+            x = grid[np.argmin(np.abs(surface.predict(grid) - st.target.mean))]
+            why = (f"the target is not reachable inside the design box (reachable "
+                   f"{inv.reachable_range_[0]:.3f} to {inv.reachable_range_[1]:.3f}); the point "
+                   "of the box whose prediction is nearest the target is used")
+        nat = to_natural(x, lo, hi)
+        vals = {}
+        for key, v in zip(bbd["keys"], np.atleast_1d(nat), strict=True):
+            v = float(v)
+            if not self._physical(key, v):
+                v = max(v, 1e-6) if not key.endswith("restitution") else min(max(v, 1e-6), 1.0)
+            vals[key] = v
+        current.update(vals)
+        for k in vals:
+            self.set_by[k] = label
+        pred = float(surface.predict(np.atleast_2d(x))[0])
+        self.decide(
+            label, ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()),
+            why + (" -- EXTRAPOLATED: outside the design box, not to be trusted"
+                   if inv.extrapolated_ else ""),
+            predicted=pred, coded=x.tolist(), extrapolated=bool(inv.extrapolated_),
+            reachable_range=list(inv.reachable_range_),
+        )
+        d = inv.to_dict()
+        nat_mean = None if inv.mean_random_ is None else to_natural(inv.mean_random_, lo, hi)
+        nat_near = None if inv.nearest_ is None else to_natural(inv.nearest_, lo, hi)
+        d.update(
+            choice=choice, chosen_coded=x.tolist(), chosen=vals, predicted=pred,
+            nearest_natural=None if nat_near is None else dict(
+                zip(bbd["keys"], map(float, np.atleast_1d(nat_near)), strict=True)),
+            mean_random_natural=None if nat_mean is None else dict(
+                zip(bbd["keys"], map(float, np.atleast_1d(nat_mean)), strict=True)),
+            ridge=np.asarray(inv.ridge_)[:400].tolist(),
+            keys=bbd["keys"],
+        )
+        return d
+
+    def stage_validation(self, current: dict[str, float]) -> dict:
+        from demcal.analysis import compare_to_measurement
+
+        st = self.study
+        v = st.stages.validation
+        specs = []
+        for pi, plate in enumerate(v.plates):
+            for r in range(v.replicates):
+                seed = st.seeds.validation + 100000 * pi + r
+                specs.append(self.spec(f"validation-{plate}", "calibrated", r, seed, plate,
+                                       dict(current), picture=True))
+        resp = self.run_batch("validation", specs, 0)
+        y = self.y(resp).reshape(len(v.plates), v.replicates)
+        out = {}
+        for pi, plate in enumerate(v.plates):
+            cmp = compare_to_measurement(y[pi], st.target.mean, st.target.sd, st.target.n,
+                                         margin=v.equivalence_margin, alpha=st.alpha)
+            pictures = [r.get(k) for r in resp[pi * v.replicates:(pi + 1) * v.replicates]
+                        for k in ("png", "png_path", "picture", "image", "image_path")
+                        if isinstance(r.get(k), str)]
+            out[plate] = {**cmp, "pictures": pictures,
+                          "responses": resp[pi * v.replicates:(pi + 1) * v.replicates],
+                          "hashes": [s.hash for s in specs[pi * v.replicates:
+                                                           (pi + 1) * v.replicates]]}
+            self.decide(f"validation {plate}",
+                        f"mean {np.mean(y[pi]):.3f} (n = {v.replicates}) vs measured "
+                        f"{st.target.mean:g} +/- {st.target.sd:g}", cmp["verdict"],
+                        sample=y[pi].tolist())
+        return out
+
+    def final_table(self, current: dict[str, float]) -> list[dict]:
+        st = self.study
+        bench = st.bench_parameters()
+        rows = []
+        for pair in st.bench:
+            row: dict[str, Any] = {"pair": pair}
+            for prop in PROPERTIES:
+                k = f"{pair}.{prop}"
+                row[prop] = float(current[k])
+                row[f"{prop}_bench"] = float(bench[k])
+                src = self.set_by.get(k)
+                if src is None:
+                    is_factor = any(f.key == k for f in st.factors)
+                    src = "factor middle level (not significant)" if is_factor else "bench"
+                row[f"{prop}_source"] = src
+            rows.append(row)
+        return rows
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def result_json(result: dict) -> str:
+    """The campaign result as JSON text (NaN -> null)."""
+    import json
+
+    return json.dumps(_jsonable({k: v for k, v in result.items()}), indent=1)
+
+
+__all__ = ["Campaign", "CampaignIncomplete", "RunSpec", "canonical", "result_json"]

@@ -1,0 +1,76 @@
+"""A cheap stand-in virtual test for the campaign tests (registered by tests only).
+
+``standin_repose`` is a smooth analytic "angle of repose" of the contact parameters
+plus seeded noise, shaped like the real pile: friction and rolling friction raise it,
+restitution lowers it slightly, and only the pairs that touch the plate matter.
+Run as a script, this module registers the stand-in and runs ``demcal calibrate``
+with the remaining arguments (the kill-and-resume test drives it in a subprocess).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import zlib
+
+import numpy as np
+
+
+def standin_repose(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulus=None,
+                   progress=None, delay=0.0, noise=0.3, **_):
+    p = pairs or {}
+    wp = f"wheat-{plate}"
+    ww = "wheat-wheat"
+    g = lambda k, d: float(p.get(k, d))
+    a = (
+        14.0
+        + 12.0 * g(f"{ww}.static_friction", 0.53)
+        + 40.0 * g(f"{ww}.rolling_friction", 0.08)
+        - 1.0 * g(f"{ww}.restitution", 0.52)
+        + 8.0 * g(f"{wp}.static_friction", 0.5)
+        + 20.0 * g(f"{wp}.rolling_friction", 0.11)
+        - 3.0 * g(f"{wp}.restitution", 0.45)
+        + 300.0 * (g(f"{wp}.rolling_friction", 0.11) - 0.11) ** 2
+    )
+    key = ",".join(f"{k}={v:.10g}" for k, v in sorted(p.items()))
+    rng = np.random.default_rng([int(seed), zlib.crc32(key.encode()), n_grains])
+    steps = 4 if delay else 1
+    for i in range(steps):
+        if progress is not None:
+            progress({"t": 0.5 * (i + 1), "t_end": 2.0})
+        if delay:
+            time.sleep(delay / steps)
+    return {
+        "angle_of_repose_deg": a + noise * float(rng.standard_normal()),
+        "angle_sd_deg": 0.5,
+        "n_grains": n_grains,
+        "simulated_s": 2.0,
+        "wall_s": delay,
+    }
+
+
+def register_standin(name="standin"):
+    from demcal.campaign import tasks
+
+    tasks.register(name, standin_repose, version="standin-1")
+
+
+def test_standin_is_deterministic_and_sensitive():
+    a = standin_repose(seed=1, pairs={"wheat-steel.static_friction": 0.5})
+    b = standin_repose(seed=1, pairs={"wheat-steel.static_friction": 0.5})
+    c = standin_repose(seed=1, pairs={"wheat-steel.static_friction": 0.6})
+    assert a == b
+    assert c["angle_of_repose_deg"] > a["angle_of_repose_deg"]
+
+
+if __name__ == "__main__":  # python test_campaign_standin.py CALIBRATE-ARGS...
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import test_campaign_standin as mod  # by module name, so workers can unpickle it
+
+    from demcal.campaign import tasks
+
+    tasks.register("standin", mod.standin_repose, version="standin-1")
+    from demcal.cli.main import main as demcal_main
+
+    sys.exit(demcal_main(["calibrate", *sys.argv[1:]]))
