@@ -1,0 +1,92 @@
+"""``demcal grain``: fit and draw multi-sphere grain models.
+
+    demcal grain fit [--length-mm L --width-mm W --thickness-mm T] [--spheres N]
+                     [--radius-mm LO HI] [--layout axial|free] [--stl PATH --stl-scale S]
+                     [--density RHO] [--json]
+    demcal grain draw --out grain.png [same shape options]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _shape_args(p: argparse.ArgumentParser) -> None:
+    from demcal.defaults import GRAIN
+
+    p.add_argument("--length-mm", type=float, default=GRAIN["length"][0] * 1e3)
+    p.add_argument("--width-mm", type=float, default=GRAIN["width"][0] * 1e3)
+    p.add_argument("--thickness-mm", type=float, default=GRAIN["thickness"][0] * 1e3)
+    p.add_argument("--spheres", type=int, default=GRAIN["spheres"])
+    lo, hi = GRAIN["sphere_radius_range"]
+    p.add_argument("--radius-mm", type=float, nargs=2, default=(lo * 1e3, hi * 1e3),
+                   metavar=("LO", "HI"))
+    p.add_argument("--layout", choices=("axial", "free"), default="axial",
+                   help="axial: centres on the long axis, mirror-symmetric (default); "
+                   "free: centres anywhere")
+    p.add_argument("--stl", help="fit to this closed STL shape instead of the ellipsoid")
+    p.add_argument("--stl-scale", type=float, default=1e-3,
+                   help="STL units to metres (default 1e-3: file in mm)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _build(a):
+    from demcal.grain import GrainModel
+
+    rr = (a.radius_mm[0] * 1e-3, a.radius_mm[1] * 1e-3)
+    if a.stl:
+        return GrainModel.fit_mesh(a.stl, a.spheres, rr, a.layout, scale=a.stl_scale,
+                                   seed=a.seed)
+    return GrainModel.fit(a.length_mm * 1e-3, a.width_mm * 1e-3, a.thickness_mm * 1e-3,
+                          a.spheres, rr, a.layout, seed=a.seed)
+
+
+def main(argv: list[str]) -> int:
+    from demcal.defaults import GRAIN, MATERIALS
+
+    p = argparse.ArgumentParser(prog="demcal grain", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="action", required=True)
+    f = sub.add_parser("fit", help="fit the spheres and print them with the fit metrics")
+    _shape_args(f)
+    f.add_argument("--density", type=float, default=MATERIALS["wheat"]["density"],
+                   help="true density for the mass properties [kg/m3]")
+    f.add_argument("--json", action="store_true")
+    d = sub.add_parser("draw", help="PNG of the fitted grain over its ellipsoid")
+    _shape_args(d)
+    d.add_argument("--out", default="grain.png")
+    a = p.parse_args(argv)
+    g = _build(a)
+    if a.action == "draw":
+        from demcal.grain import draw_grain
+
+        draw_grain(g, a.out)
+        print(a.out)
+        return 0
+    mass, com, inertia = g.mass_properties(a.density)
+    out = g.to_dict()
+    out.update({
+        "density_kg_m3": a.density,
+        "mass_kg": mass,
+        "com_m": com.tolist(),
+        "inertia_kg_m2": inertia.tolist(),
+        "implied_true_density_kg_m3": g.implied_density(GRAIN["thousand_grain_mass"] / 1000),
+    })
+    if a.json:
+        json.dump(out, sys.stdout, indent=2)
+        print()
+        return 0
+    m = g.metrics
+    print(f"{g.n_spheres} spheres ({g.layout}) fitted to {a.length_mm:.3g} x {a.width_mm:.3g}"
+          f" x {a.thickness_mm:.3g} mm")
+    for c, r in zip(g.centres * 1e3, g.radii * 1e3, strict=True):
+        print(f"  centre ({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f}) mm  radius {r:.3f} mm")
+    print(f"symmetric difference {100 * m.symmetric_difference:.1f} %  volume error "
+          f"{100 * m.volume_error:+.1f} %  surface mismatch {1e3 * m.surface_mismatch:.3f} mm")
+    print(f"union volume {m.union_volume * 1e9:.2f} mm3 (ellipsoid {m.target_volume * 1e9:.2f})"
+          f"  mass at {a.density:g} kg/m3: {mass * 1e6:.2f} mg")
+    print(f"true density implied by the thousand-grain mass: "
+          f"{out['implied_true_density_kg_m3']:.0f} kg/m3")
+    return 0
