@@ -383,13 +383,16 @@ class SteepestAscent:
     ``step``: coded units (of the screening range) that the factor with the largest
     |coefficient| moves per step; the others move in proportion to their coefficient.
     The path runs ``steps_back`` steps away from the target side and ``steps_forward``
-    toward it, through the current point (step 0).
+    toward it, through the current point (step 0). When the best step is an end of the
+    path and the target is not bracketed there, up to ``max_extra_steps`` more steps are
+    simulated beyond that end, one at a time.
     """
 
     group: str
     step: float = 0.5
     steps_back: int = 0
     steps_forward: int = 4
+    max_extra_steps: int = 3
 
     def to_dict(self) -> dict:
         return {
@@ -397,11 +400,12 @@ class SteepestAscent:
             "step": self.step,
             "steps_back": self.steps_back,
             "steps_forward": self.steps_forward,
+            "max_extra_steps": self.max_extra_steps,
         }
 
     @classmethod
     def from_dict(cls, d, where, groups) -> SteepestAscent:
-        _take(d, where, {"group", "step", "steps_back", "steps_forward"})
+        _take(d, where, {"group", "step", "steps_back", "steps_forward", "max_extra_steps"})
         g = _str(d, "group", where)
         if g not in groups:
             raise InputError(f"{where}.group", f"unknown group {g!r}; groups: {', '.join(groups)}")
@@ -410,6 +414,7 @@ class SteepestAscent:
             step=_num(d, "step", where, 0.5, lo=0.0, lo_open=True),
             steps_back=_int(d, "steps_back", where, 0, lo=0),
             steps_forward=_int(d, "steps_forward", where, 4, lo=0),
+            max_extra_steps=_int(d, "max_extra_steps", where, 3, lo=0),
         )
         if sa.steps_back + sa.steps_forward < 1:
             raise InputError(f"{where}.steps_forward", "the path needs at least one step")

@@ -397,28 +397,65 @@ class Campaign:
             self.decide(label, "no path walked", "every step is outside the physical range")
             return {"group": sa.group, "factors": move, "steps": [], "best": None}
         R = st.replicates
-        specs = []
-        for j, (k, vals) in enumerate(steps):
-            params = {**current, **vals}
-            for r in range(R):
-                seed = st.seeds.steepest_ascent + 100000 * gi + 100 * j + r
-                specs.append(self.spec(f"steepest-{sa.group}", f"step{k:+d}", r, seed,
-                                       g.plate, params))
-        y = self.y(self.run_batch(label, specs, self._planned("steepest_ascent"))).reshape(-1, R)
-        means = y.mean(axis=1)
-        b = select_step(means, st.target.mean)
-        best_step, best_vals = steps[b]
+        tgt = st.target.mean
+        # points: [step index, values, creation index (seeds), replicate responses]
+        points = [[k, vals, j, None] for j, (k, vals) in enumerate(steps)]
+        hashes: list[str] = []
+
+        def simulate(pts):
+            specs = []
+            for k, vals, j, _ in pts:
+                params = {**current, **vals}
+                for r in range(R):
+                    seed = st.seeds.steepest_ascent + 100000 * gi + 100 * j + r
+                    specs.append(self.spec(f"steepest-{sa.group}", f"step{k:+d}", r, seed,
+                                           g.plate, params))
+            hashes.extend(s.hash for s in specs)
+            y = self.y(self.run_batch(label, specs, self._planned("steepest_ascent")))
+            for p, row in zip(pts, y.reshape(-1, R), strict=True):
+                p[3] = row
+
+        simulate(points)
+        extra = 0
+        while True:
+            means = np.array([p[3].mean() for p in points])
+            b = select_step(means, tgt)
+            if len(points) < 2 or extra >= sa.max_extra_steps or 0 < b < len(points) - 1:
+                break
+            nb, way = (b - 1, 1) if b == len(points) - 1 else (1, -1)
+            if np.sign(means[b] - tgt) != np.sign(means[nb] - tgt):
+                break  # the target lies between the end and its neighbour
+            k = points[b][0] + way
+            c0 = center + k * delta
+            vals = {f.key: float(v) for f, v in zip(mf, c0, strict=True)}
+            if not all(self._physical(key, v) for key, v in vals.items()):
+                self.decide(label, "path not extended", "the next step leaves the physical range")
+                break
+            self.decide(
+                label, f"extending the path to step {k:+d}",
+                f"the best step ({points[b][0]:+d}, mean {means[b]:.3f}) is an end of the path "
+                f"and the target {tgt:g} is not bracketed there",
+            )
+            extra += 1
+            new = [k, vals, len(points) + len(dropped), None]
+            simulate([new])
+            points = sorted([*points, new], key=lambda p: p[0])
+        best_step, best_vals = points[b][0], points[b][1]
         current.update(best_vals)
         for k in best_vals:
             self.set_by[k] = label
-        at_end = b in (0, len(steps) - 1) and len(steps) > 1
+        at_end = False
+        if len(points) > 1 and b in (0, len(points) - 1):
+            nb = b - 1 if b == len(points) - 1 else 1
+            at_end = np.sign(means[b] - tgt) == np.sign(means[nb] - tgt)
         self.decide(
             label,
             f"best step {best_step:+d}: "
             + ", ".join(f"{k} = {v:.4g}" for k, v in best_vals.items()),
             f"its mean response {means[b]:.3f} is the nearest to the target "
-            f"{st.target.mean:g} (|deviation| {abs(means[b] - st.target.mean):.3f})"
-            + ("; it is at the end of the path, so the target may lie beyond it" if at_end
+            f"{tgt:g} (|deviation| {abs(means[b] - tgt):.3f})"
+            + ("; it is an end of the path and the target is not bracketed: it may lie "
+               "beyond" if at_end
                else ""),
             means=means.tolist(), best=best_step,
         )
@@ -426,10 +463,10 @@ class Campaign:
             "group": sa.group, "plate": g.plate, "factors": move,
             "keys": [f.key for f in mf], "direction": sign, "rate": sa.step,
             "delta": delta.tolist(), "predicted_at_start": pred,
-            "steps": [{"step": k, "values": v, "replicates": y[j].tolist(),
-                       "mean": float(means[j])} for j, (k, v) in enumerate(steps)],
-            "best": best_step, "best_index": b, "dropped": dropped,
-            "hashes": [s.hash for s in specs],
+            "steps": [{"step": p[0], "values": p[1], "replicates": p[3].tolist(),
+                       "mean": float(p[3].mean())} for p in points],
+            "best": best_step, "best_index": b, "dropped": dropped, "extra_steps": extra,
+            "hashes": hashes,
         }
 
     def stage_box_behnken(self, path: dict, current: dict[str, float]) -> dict | None:

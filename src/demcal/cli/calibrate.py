@@ -1,0 +1,107 @@
+"""``demcal calibrate``: run a calibration campaign from a study file.
+
+    demcal calibrate [STUDY.toml] [--store FILE.sqlite] [--workers N]
+                     [--scheduler ADDR|local] [--preset quick|faithful] [--out DIR] [--json]
+
+Without STUDY the shipped wheat 2025 study runs. The study is validated before any
+simulation. Every simulation is kept in the SQLite store as it finishes; running the
+same command again resumes (finished runs are reused, failed and interrupted ones are
+computed again). Progress goes to stderr; ``--json`` prints the final parameter table
+and the validation result as one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="demcal calibrate",
+        description="Run a study's calibration campaign (screening, steepest ascent, "
+        "Box-Behnken, inverse solve, validation) on simulations kept in SQLite.",
+    )
+    p.add_argument("study", nargs="?", help="study file (TOML); default: the shipped "
+                   "wheat 2025 study")
+    p.add_argument("--store", help="SQLite store (default: OUT/campaign.sqlite)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="simultaneous simulations (default: number of cores; 0 = serial, "
+                   "in this process)")
+    p.add_argument("--scheduler", help="Dask scheduler address, or 'local' for a local "
+                   "Dask cluster (default: local processes)")
+    p.add_argument("--preset", help="faithful (the study-sized campaign) or quick "
+                   "(a demonstration in under 30 minutes on 2 cores); default: the study's")
+    p.add_argument("--out", help="output folder (default: demcal-out/STUDY-PRESET)")
+    p.add_argument("--json", action="store_true", help="print the final table and the "
+                   "validation result as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--progress-every", type=float, default=10.0, metavar="S",
+                   help="seconds between progress lines while runs are in flight")
+    return p
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    from demcal.campaign.presets import apply_preset
+    from demcal.campaign.schema import load_study
+    from demcal.errors import InputError
+
+    study = load_study(args.study)  # validated before anything runs
+    if args.workers is not None and args.workers < 0:
+        raise InputError("--workers", "must be >= 0")
+    run_study, preset = apply_preset(study, args.preset)
+    from demcal.campaign.tasks import get_test
+
+    get_test(run_study.virtual_test.name)
+    out = Path(args.out or f"demcal-out/{study.name}-{preset.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    store_path = Path(args.store) if args.store else out / "campaign.sqlite"
+
+    from demcal.campaign.executors import make_executor
+    from demcal.campaign.exports import summary, write_exports
+    from demcal.campaign.report import write_report
+    from demcal.campaign.store import Store
+    from demcal.campaign.workflow import Campaign, CampaignIncomplete, result_json
+
+    store = Store(store_path)
+    stream = None if args.quiet else sys.stderr
+    executor = make_executor(args.workers, args.scheduler)
+    inv = store.begin_invocation(study.name, preset.name)
+    camp = Campaign(study, store, executor, preset=preset.name, out_dir=out, stream=stream,
+                    progress_interval=args.progress_every)
+    status = "failed"
+    try:
+        result = camp.run()
+        status = "done"
+    except CampaignIncomplete:
+        status = "incomplete"
+        raise
+    except KeyboardInterrupt:
+        status = "interrupted"
+        executor.shutdown(cancel=True)
+        raise
+    finally:
+        store.end_invocation(inv, status, camp.n_computed, camp.n_reused, camp.n_failed)
+        if status != "interrupted":
+            executor.shutdown(cancel=status != "done")
+    text = result_json(result)
+    (out / "result.json").write_text(text)
+    result = json.loads(text)  # plain JSON from here on: report and exports read only that
+    report = write_report(result, out)
+    exports = write_exports(result, out)
+    store.close()
+    r = result["runs"]
+    print(f"demcal calibrate: {r['total']} simulations ({r['computed']} computed, "
+          f"{r['reused']} reused from {store_path}) in {result['wall_s']:.1f} s", file=sys.stderr)
+    print(f"report:  {report['html']}\n         {report['markdown']}", file=sys.stderr)
+    for k, v in exports.items():
+        print(f"{k + ':':<20} {v}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary(result), indent=1))
+    else:
+        print(f"report: {report['html']}")
+        print(f"exports: {out}")
+    return 0
