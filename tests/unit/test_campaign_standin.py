@@ -56,6 +56,24 @@ def register_standin(name="standin"):
     tasks.register(name, standin_repose, version="standin-1")
 
 
+def standin_toml(tmp_path, delay=0.0, edit=None):
+    """The shipped wheat study with the stand-in as its virtual test, written to tmp_path."""
+    from importlib.resources import files
+
+    text = files("demcal").joinpath("data/studies/wheat2025.toml").read_text()
+    text = text.replace('name = "repose"', 'name = "standin"')
+    if delay:
+        text = text.replace("shear_modulus = 1.0e7\n\n# The physical",
+                            f"shear_modulus = 1.0e7\noptions = {{ delay = {delay} }}\n\n"
+                            "# The physical")
+        assert "delay" in text
+    if edit is not None:
+        text = edit(text)
+    path = tmp_path / "standin.toml"
+    path.write_text(text)
+    return path
+
+
 def test_standin_is_deterministic_and_sensitive():
     a = standin_repose(seed=1, pairs={"wheat-steel.static_friction": 0.5})
     b = standin_repose(seed=1, pairs={"wheat-steel.static_friction": 0.5})

@@ -1,0 +1,66 @@
+"""Executors: one contract; local processes and a real Dask cluster give the same results."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import replace
+
+import pytest
+from test_campaign_standin import register_standin, standin_repose
+
+from demcal.campaign.executors import DaskExecutor, LocalExecutor, SerialExecutor
+from demcal.campaign.schema import load_study
+from demcal.campaign.store import Store
+from demcal.campaign.tasks import execute_run
+from demcal.campaign.workflow import Campaign, result_json
+
+
+def _numba_threads():
+    return os.environ.get("NUMBA_NUM_THREADS")
+
+
+def _campaign(executor, tmp_path, name):
+    register_standin()
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="standin"))
+    store = Store(tmp_path / f"{name}.sqlite")
+    try:
+        r = Campaign(s, store, executor, preset="quick", out_dir=tmp_path / name).run()
+    finally:
+        executor.shutdown()
+    runs = {x.input_hash: x.responses for x in store.all_runs()}
+    return json.loads(result_json(r)), runs
+
+
+def test_contract_and_one_thread_per_worker():
+    ex = LocalExecutor(workers=2)
+    try:
+        fs = [ex.submit(execute_run, standin_repose, {"seed": i}) for i in range(4)]
+        got = [f.result() for f in ex.as_completed(fs)]
+        assert len(got) == 4 and all(g["status"] == "done" for g in got)
+        assert ex.submit(_numba_threads).result() == "1"
+    finally:
+        ex.shutdown()
+    f = SerialExecutor().submit(execute_run, standin_repose, {"seed": 0}, None, None)
+    assert f.result()["responses"] == standin_repose(seed=0)
+
+
+def test_failed_task_comes_back_as_text():
+    r = execute_run(_boom, {})
+    assert r["status"] == "failed" and "ValueError: no pile" in r["error"]
+
+
+def _boom():
+    raise ValueError("no pile")
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_local_processes_and_dask_cluster_agree(tmp_path):
+    loc, loc_runs = _campaign(LocalExecutor(workers=2), tmp_path, "local")
+    dsk, dsk_runs = _campaign(DaskExecutor("local", workers=2, processes=False), tmp_path,
+                              "dask")
+    assert dsk["executor"]["name"] == "dask" and loc["executor"]["name"] == "local"
+    assert loc_runs == dsk_runs  # every simulation: same inputs (hash), same responses
+    assert loc["calibrated"] == dsk["calibrated"]
+    assert loc["validation"]["steel"]["sample"] == dsk["validation"]["steel"]["sample"]

@@ -1,0 +1,148 @@
+"""The workflow end to end on the stand-in test: decisions, reuse, fallbacks, report, exports."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from dataclasses import replace
+
+import pytest
+from test_campaign_standin import register_standin, standin_repose
+
+from demcal.campaign import tasks
+from demcal.campaign.executors import SerialExecutor
+from demcal.campaign.exports import summary, write_exports
+from demcal.campaign.report import write_report
+from demcal.campaign.schema import load_study
+from demcal.campaign.store import Store
+from demcal.campaign.workflow import Campaign, CampaignIncomplete, result_json
+
+
+@pytest.fixture(autouse=True)
+def _standin():
+    register_standin()
+    yield
+
+
+def standin_study(**kw):
+    s = load_study()
+    return replace(s, virtual_test=replace(s.virtual_test, name="standin"), **kw)
+
+
+def run(study, store, out, preset="quick"):
+    c = Campaign(study, store, SerialExecutor(), preset=preset, out_dir=out)
+    return c, json.loads(result_json(c.run()))
+
+
+def test_whole_workflow_records_every_decision(tmp_path):
+    store = Store(tmp_path / "s.sqlite")
+    _, r = run(standin_study(), store, tmp_path)
+    stages = [d["stage"] for d in r["decisions"]]
+    for s in ("screening steel", "screening rubber", "steepest ascent rubber",
+              "steepest ascent steel", "box-behnken steel", "inverse solve",
+              "validation steel"):
+        assert s in stages
+    assert all(d["what"] and d["why"] for d in r["decisions"])
+    # the stand-in's strong factors are found: wheat-steel rolling and static friction
+    assert {"x2", "x3"} <= set(r["screening"]["steel"]["significant"])
+    assert r["runs"]["computed"] == r["runs"]["total"] and r["runs"]["reused"] == 0
+    table = {row["pair"]: row for row in r["calibrated"]}
+    assert set(table) == {"wheat-wheat", "wheat-steel", "wheat-rubber"}
+    assert table["wheat-steel"]["static_friction_source"] == "inverse solve"
+    # the calibrated set reproduces the target on the (smooth) stand-in
+    v = r["validation"]["steel"]
+    assert abs(sum(v["sample"]) / len(v["sample"]) - 28.3) < 1.0
+    assert "verdict" in v and v["tost"] is not None
+    assert store.counts() == {"done": r["runs"]["total"]}
+
+
+def test_rerun_reuses_everything_and_changed_study_reuses_unchanged(tmp_path):
+    store = Store(tmp_path / "s.sqlite")
+    _, r1 = run(standin_study(), store, tmp_path)
+    _, r2 = run(standin_study(), store, tmp_path)
+    assert r2["runs"]["computed"] == 0 and r2["runs"]["reused"] == r1["runs"]["total"]
+    assert r2["calibrated"] == r1["calibrated"]
+    # a changed study: one more Box-Behnken centre point and a wider equivalence margin
+    s = standin_study()
+    st = replace(s.stages, box_behnken=replace(s.stages.box_behnken, center_points=4),
+                 validation=replace(s.stages.validation, equivalence_margin=1.5))
+    _, r3 = run(replace(s, stages=st), store, tmp_path)
+    assert r3["runs"]["computed"] >= 1  # the new centre point (and what follows from it)
+    n_before_bbd = sum(len(g["hashes"]) for g in r1["screening"].values()) + sum(
+        len(p["hashes"]) for p in r1["steepest_ascent"].values())
+    assert r3["runs"]["reused"] >= n_before_bbd + 15  # screening, paths, the old BBD runs
+    assert r3["validation"]["steel"]["tost"]["margin"] == 1.5
+
+
+def test_no_significant_factor_falls_back_to_largest_effect(tmp_path):
+    tasks.register("flat", _flat_noise, version="flat-1")
+    s = load_study()
+    # pure noise and a tiny alpha: no factor can pass
+    s = replace(s, virtual_test=replace(s.virtual_test, name="flat"), alpha=1e-9)
+    _, r = run(s, Store(":memory:"), tmp_path)
+    for g in ("steel", "rubber"):
+        scr = r["screening"][g]
+        assert scr["selection"].startswith("fallback")
+        assert len(scr["significant"]) == 1
+    d = [d for d in r["decisions"] if d["stage"] == "screening steel"][0]
+    assert "largest |effect|" in d["what"] and "p" in d["numbers"]
+
+
+def _flat_noise(**kw):
+    return standin_repose(**{**kw, "pairs": {}}, noise=2.0)
+
+
+def _flaky(**kw):
+    if kw["seed"] in (1300, 1500):  # two screening points of the steel group
+        raise RuntimeError("engine blew up")
+    return standin_repose(**kw)
+
+
+def test_failed_runs_are_kept_with_their_error_and_retried(tmp_path):
+    tasks.register("flaky", _flaky, version="v1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="flaky"))
+    store = Store(tmp_path / "s.sqlite")
+    with pytest.raises(CampaignIncomplete, match="engine blew up"):
+        Campaign(s, store, SerialExecutor(), preset="quick", out_dir=tmp_path).run()
+    failed = [r for r in store.all_runs() if r.status == "failed"]
+    assert failed and all("engine blew up" in r.error for r in failed)
+    n_done = store.counts()["done"]
+    tasks.register("flaky", standin_repose, version="v1")  # the bug is fixed
+    c, r = run(s, store, tmp_path)
+    assert r["runs"]["reused"] >= n_done
+    assert store.counts().get("failed", 0) == 0
+
+
+def test_report_and_exports_are_written_and_parseable(tmp_path):
+    _, r = run(standin_study(), Store(":memory:"), tmp_path)
+    rep = write_report(r, tmp_path / "out")
+    ex = write_exports(r, tmp_path / "out")
+    h = rep["html"].read_text()
+    assert "QUICK PRESET" in h and "reused" in h
+    assert len(re.findall(r'src="data:image/png;base64,', h)) >= 5  # pareto x2, paths x2, ...
+    md = rep["markdown"].read_text()
+    assert "QUICK PRESET" in md and "## Decisions" in md and "figures/contours.png" in md
+    rows = list(csv.DictReader(ex["calibrated_csv"].open()))
+    assert [x["pair"] for x in rows] == ["wheat-wheat", "wheat-steel", "wheat-rubber"]
+    assert float(rows[1]["static_friction"]) == pytest.approx(
+        r["calibrated"][1]["static_friction"], rel=1e-5)
+    j = json.loads(ex["calibrated_json"].read_text())
+    assert j == json.loads(json.dumps(summary(r)))
+    assert set(j["parameters"]["wheat-steel"]) == {"static_friction", "restitution",
+                                                    "rolling_friction"}
+    lig = ex["liggghts"].read_text()
+    assert "material types: 1 = wheat, 2 = steel, 3 = rubber" in lig
+    for kw in ("youngsModulus peratomtype", "poissonsRatio peratomtype",
+               "coefficientRestitution peratomtypepair 3", "coefficientFriction peratomtypepair 3",
+               "coefficientRollingFriction peratomtypepair 3"):
+        assert kw in lig
+    # each matrix: 3 rows of 3 numbers, symmetric
+    block = lig.split("coefficientFriction peratomtypepair 3 &\n")[1].split("fix")[0]
+    m = [[float(v) for v in line.replace("&", "").split()] for line in block.strip().splitlines()]
+    assert len(m) == 3 and all(len(row) == 3 for row in m)
+    assert all(m[i][k] == m[k][i] for i in range(3) for k in range(3))
+    assert m[0][1] == pytest.approx(r["calibrated"][1]["static_friction"], rel=1e-3)
+    edem = list(csv.DictReader(ex["edem_interactions"].open()))
+    assert len(edem) == 3 and "coefficient_of_rolling_friction" in edem[0]
