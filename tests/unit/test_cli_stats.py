@@ -39,3 +39,15 @@ def test_ttest_bad_sample_exits_nonzero_without_output(capsys):
     rc, out, err = run(capsys, "stats", "ttest", "--sample", "1.0,abc", "--ref-mean", "2",
                        "--ref-sd", "1", "--ref-n", "5", "--json")
     assert rc == 2 and out == "" and "--sample" in err
+
+
+def test_ttest_bad_reference_sd(capsys):
+    rc, out, err = run(capsys, "stats", "ttest", "--sample", "1,2,3", "--ref-mean", "2",
+                       "--ref-sd", "0", "--ref-n", "5")
+    assert rc == 2 and out == "" and "ref_sd" in err
+
+
+def test_text_output_has_verdict(capsys):
+    rc, out, _ = run(capsys, "stats", "ttest", "--sample", "1,2,3", "--ref-mean", "2",
+                     "--ref-sd", "1", "--ref-n", "5", "--margin", "2")
+    assert rc == 0 and "TOST" in out and "Equivalence" in out

@@ -96,3 +96,34 @@ def test_design_csvs(capsys):
                      "--half-range", "0.1,0.05", "--steps", "3")
     df = pd.read_csv(io.StringIO(out))
     assert rc == 0 and np.allclose(df["x2"], [0.1, 0.125, 0.15])
+
+
+def test_analyze_code_option_gives_coded_coefficients(capsys, bbd_csv, tmp_path):
+    p, D, y = bbd_csv
+    df = pd.read_csv(p)
+    df["A"] = 0.472 + 0.002 * df["A"]  # natural units
+    nat = tmp_path / "nat.csv"
+    df.to_csv(nat, index=False)
+    rc, out, _ = run(capsys, "doe", "analyze", nat, "--factors", "A,B,C", "--response",
+                     "angle", "--model", "linear", "--code", "--json")
+    coded = {t["term"]: t["coef"] for t in json.loads(out)["terms"]}
+    rc2, out2, _ = run(capsys, "doe", "analyze", p, "--factors", "A,B,C", "--response",
+                       "angle", "--model", "linear", "--json")
+    ref = {t["term"]: t["coef"] for t in json.loads(out2)["terms"]}
+    assert rc == rc2 == 0 and np.isclose(coded["A"], ref["A"])
+
+
+def test_screen_json(capsys, tmp_path):
+    from demcal.doe import plackett_burman
+
+    X = plackett_burman(12)[:, :4]
+    y = 10 + 2 * X[:, 0] + np.linspace(0, 0.1, 12)
+    df = pd.DataFrame(X, columns=list("ABCD"))
+    df["y"] = y
+    f = tmp_path / "pb.csv"
+    df.to_csv(f, index=False)
+    rc, out, _ = run(capsys, "doe", "screen", f, "--factors", "A,B,C,D", "--response", "y",
+                     "--json")
+    d = json.loads(out)
+    eff = y[X[:, 0] > 0].mean() - y[X[:, 0] < 0].mean()
+    assert rc == 0 and np.isclose(d["factors"][0]["effect"], eff) and d["significant"][0] == "A"

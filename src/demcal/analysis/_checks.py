@@ -8,7 +8,12 @@ from demcal.errors import InputError
 
 
 def check_xy(X, y, names=None):
-    """Return ``(X (n, k) float64, y (n,) float64, names list[str])`` or raise InputError."""
+    """Return ``(X (n, k) float64, y (n,) float64, names list[str])`` or raise InputError.
+
+    ``X`` may be a DataFrame; its column names are used when ``names`` is None.
+    """
+    if names is None and hasattr(X, "columns"):
+        names = [str(c) for c in X.columns]
     try:
         X = np.asarray(X, dtype=float)
     except (TypeError, ValueError):

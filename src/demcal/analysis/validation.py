@@ -91,8 +91,14 @@ def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0
 
     Returns ``{"one_sample", "welch", "tost" (or None), "alpha", "verdict"}``.
     """
+    from demcal.errors import check_range
+
     if not 0 < alpha < 1:
         raise InputError("alpha", f"must be in (0, 1), got {alpha}")
+    ref_mean = check_range("ref_mean", ref_mean)
+    ref_sd = check_range("ref_sd", ref_sd, lo=0, lo_open=True)
+    if int(ref_n) != ref_n or ref_n < 2:
+        raise InputError("ref_n", f"must be an integer >= 2, got {ref_n}")
     x = _sample(sample)
     one = one_sample_ttest(x, ref_mean)
     welch = welch_from_summary(one["mean"], one["sd"], one["n"], float(ref_mean),

@@ -18,6 +18,8 @@ def build_parser():
     a.add_argument("--factors", required=True, help="comma-separated factor columns")
     a.add_argument("--response", required=True, help="response column")
     a.add_argument("--model", default="quadratic", choices=["linear", "interaction", "quadratic"])
+    a.add_argument("--code", action="store_true",
+                   help="code each factor column from its own min/max to -1..+1 first")
     a.add_argument("--reduce", type=float, metavar="ALPHA",
                    help="then drop non-significant terms hierarchically at this alpha")
     a.add_argument("--json", action="store_true", help="print one JSON object")
@@ -58,6 +60,11 @@ def build_parser():
     t.add_argument("--names", help="comma-separated factor names")
     t.add_argument("--out")
     return p
+
+
+def _dumps(obj):
+    """JSON text; refuses NaN/inf (the results write them as null)."""
+    return json.dumps(obj, indent=2, allow_nan=False)
 
 
 def _emit(text, out):
@@ -151,7 +158,7 @@ def main(argv: list[str]) -> int:
         out["significant"] = res.significant(args.alpha)
         out["alpha"] = args.alpha
         if args.json:
-            print(json.dumps(out, indent=2))
+            print(_dumps(out))
         else:
             print(res.table.to_string(float_format=lambda v: f"{v:.4g}"))
             r = res.resid
@@ -161,12 +168,18 @@ def main(argv: list[str]) -> int:
 
     from demcal.analysis import ResponseSurface
 
+    if args.code:
+        lo, hi = X.min(axis=0), X.max(axis=0)
+        for j, f in enumerate(factors):
+            if hi[j] == lo[j]:
+                raise InputError(f, "factor has a single level; it cannot be estimated")
+        X = (X - (lo + hi) / 2) / ((hi - lo) / 2)
     rs = ResponseSurface(model=args.model).fit(X, y, factors)
     if args.reduce is not None:
         rs = rs.reduce(args.reduce)
     out = rs.to_dict()
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(_dumps(out))
         return 0
     print(rs.terms_.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     f = lambda v: "n/a" if v is None else f"{v:.4g}"
