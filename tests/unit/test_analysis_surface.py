@@ -130,3 +130,30 @@ def test_bad_designs_raise():
         ResponseSurface("quadratic").fit(np.sign(D + 0.1), y, list("ABC"))
     with pytest.raises(InputError, match="model"):
         ResponseSurface("cubic").fit(D, y, list("ABC"))
+
+
+def test_natural_coefficients_reproduce_predictions():
+    D, y = _noisy()
+    rs = ResponseSurface("quadratic").fit(D, y, list("ABC"))
+    low, high = np.array([0.47, 0.492, 0.111]), np.array([0.474, 0.496, 0.115])
+    nat = rs.natural_coefficients(low, high)
+    rng = np.random.default_rng(3)
+    Xn = low + (high - low) * rng.random((20, 3))
+    Xc = (Xn - (low + high) / 2) / ((high - low) / 2)
+    A, B, C = Xn.T
+    by_hand = (nat["Intercept"] + nat["A"] * A + nat["B"] * B + nat["C"] * C
+               + nat["A:B"] * A * B + nat["A:C"] * A * C + nat["B:C"] * B * C
+               + nat["A^2"] * A**2 + nat["B^2"] * B**2 + nat["C^2"] * C**2)
+    np.testing.assert_allclose(by_hand, rs.predict(Xc), rtol=1e-9)
+
+
+def test_anova_table_sums():
+    D, y = _noisy()
+    rs = ResponseSurface("quadratic").fit(D, y, list("ABC"))
+    t = rs.anova_table().set_index("source")
+    sst = np.sum((y - y.mean()) ** 2)
+    assert np.isclose(t.loc["Cor Total", "sum_sq"], sst)
+    assert np.isclose(t.loc["Model", "sum_sq"] + t.loc["Residual", "sum_sq"], sst)
+    assert np.isclose(t.loc["Lack of Fit", "sum_sq"] + t.loc["Pure Error", "sum_sq"],
+                      t.loc["Residual", "sum_sq"])
+    assert t.loc["Model", "df"] == 9 and t.loc["Cor Total", "df"] == 14

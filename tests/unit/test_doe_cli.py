@@ -127,3 +127,10 @@ def test_screen_json(capsys, tmp_path):
     d = json.loads(out)
     eff = y[X[:, 0] > 0].mean() - y[X[:, 0] < 0].mean()
     assert rc == 0 and np.isclose(d["factors"][0]["effect"], eff) and d["significant"][0] == "A"
+
+
+def test_select_json(capsys):
+    rc, out, _ = run(capsys, "doe", "select", "--responses", "25,27.9,29.5", "--target",
+                     "28.3", "--json")
+    d = json.loads(out)
+    assert rc == 0 and d["nearest"] == 1 and d["stop"] == 1 and not d["go_on"]

@@ -106,3 +106,21 @@ def test_select_step():
     assert select_step([29.53, 31.07, 28.88, 32.38], 28.30) == 2
     with pytest.raises(InputError):
         select_step([], 1.0)
+
+
+def test_stop_rule_on_distance_to_target():
+    from demcal.doe import stop_index, walk_path
+
+    assert stop_index([25.0, 26.5], 28.3) is None  # still approaching
+    assert stop_index([25.0, 27.9, 29.5], 28.3) == 1  # passed the target: keep the nearest
+    assert stop_index([25.0, 27.9, 29.5], 28.3, patience=2) is None
+    assert stop_index([25.0, 28.25], 28.3, tol=0.1) == 1
+    path = steepest_ascent_path([1.0], [0.0], [1.0], n_steps=10)
+    calls = []
+
+    def f(row):
+        calls.append(row["x1"])
+        return 25 + row["x1"]
+
+    resp, k = walk_path(path, f, 28.3)
+    assert k == 3 and len(calls) == 5  # x1 = 0..4: 4 is farther than 3, stop there

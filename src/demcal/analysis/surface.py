@@ -209,6 +209,72 @@ class ResponseSurface:
                 self._X, self._y, self.names_
             )
 
+    def anova_table(self):
+        """ANOVA in Design-Expert's layout: Model, each term, Residual, Lack of Fit,
+        Pure Error, Cor Total; columns sum_sq, df, mean_sq, F, p (DataFrame)."""
+        import pandas as pd
+
+        rows = [("Model", self.ss_model_, self.df_model_, self.F_, self.p_)]
+        for _, r in self.terms_.iloc[1:].iterrows():
+            rows.append((r.term, r.sum_sq, r.df, r.F, r.p))
+        rows.append(("Residual", self.ss_resid_, self.df_resid_, np.nan, np.nan))
+        lof = self.lack_of_fit_
+        if lof is not None:
+            rows.append(("Lack of Fit", lof["ss_lof"], lof["df_lof"], lof["F"], lof["p"]))
+            rows.append(("Pure Error", lof["ss_pe"], lof["df_pe"], np.nan, np.nan))
+        rows.append(("Cor Total", self.ss_total_, self.n_ - 1, np.nan, np.nan))
+        t = pd.DataFrame(rows, columns=["source", "sum_sq", "df", "F", "p"])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t.insert(3, "mean_sq", t["sum_sq"] / t["df"])
+        t.loc[t.source == "Cor Total", "mean_sq"] = np.nan
+        return t
+
+    def natural_coefficients(self, low, high):
+        """Coefficients of the same polynomial in natural units.
+
+        The surface was fitted on coded factors c_i = (x_i - m_i) / h_i; substituting
+        c_i = a_i x_i + d_i (a_i = 1 / h_i, d_i = -m_i / h_i) and expanding every term
+        gives the natural-unit polynomial (exact; no refit, so no ill-conditioning).
+        Returns a dict ``term -> coefficient`` (``Intercept``, ``A``, ``A:B``, ``A^2``).
+        """
+        low = np.broadcast_to(np.asarray(low, dtype=float), (len(self.names_),))
+        high = np.broadcast_to(np.asarray(high, dtype=float), (len(self.names_),))
+        h = (high - low) / 2
+        a, d = 1 / h, -(low + high) / 2 / h
+        poly: dict[tuple, float] = {}
+
+        def add(key, v):
+            key = tuple(sorted(key))
+            poly[key] = poly.get(key, 0.0) + v
+
+        for term, b in zip(self.terms_["term"], self.coef_, strict=True):
+            if term == "Intercept":
+                add((), b)
+                continue
+            idx = _parse_term(term, self.names_)
+            if len(idx) == 1:
+                (i,) = idx
+                add((i,), b * a[i])
+                add((), b * d[i])
+            else:
+                i, j = idx
+                add((i, j), b * a[i] * a[j])
+                add((i,), b * a[i] * d[j])
+                add((j,), b * d[i] * a[j])
+                add((), b * d[i] * d[j])
+        out = {}
+        for key in sorted(poly, key=lambda k: (len(k), k)):
+            if not key:
+                name = "Intercept"
+            elif len(key) == 1:
+                name = self.names_[key[0]]
+            elif key[0] == key[1]:
+                name = f"{self.names_[key[0]]}^2"
+            else:
+                name = f"{self.names_[key[0]]}:{self.names_[key[1]]}"
+            out[name] = float(poly[key])
+        return out
+
     def equation(self, digits=4):
         """The fitted polynomial as text, e.g. ``y = 32.7 + 0.47 A - ...``."""
         parts = []

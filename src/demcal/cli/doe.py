@@ -59,6 +59,13 @@ def build_parser():
     t.add_argument("--descent", action="store_true")
     t.add_argument("--names", help="comma-separated factor names")
     t.add_argument("--out")
+    q = sub.add_parser("select", help="the path step to keep: nearest the target, stop rule")
+    q.add_argument("--responses", required=True, help="responses along the path, in order")
+    q.add_argument("--target", required=True, type=float)
+    q.add_argument("--tol", type=float, help="stop at the first step within this distance")
+    q.add_argument("--patience", type=int, default=1,
+                   help="stop after the distance grew this many steps in a row")
+    q.add_argument("--json", action="store_true")
     return p
 
 
@@ -146,6 +153,22 @@ def main(argv: list[str]) -> int:
                                   -1 if args.descent else 1, rate=args.rate, start=args.start,
                                   names=names)
         _emit(df.to_csv(index=False, float_format="%.6g"), args.out)
+        return 0
+
+    if args.action == "select":
+        from demcal.doe import select_step, stop_index
+
+        r = parse_list(args.responses, "--responses", float)
+        stop = stop_index(r, args.target, args.tol, args.patience)
+        best = select_step(r, args.target)
+        out = {"nearest": best, "stop": stop, "distance": abs(r[best] - args.target),
+               "go_on": stop is None}
+        if args.json:
+            print(_dumps(out))
+        else:
+            print(f"nearest step: {best} (response {r[best]:g}, distance "
+                  f"{out['distance']:.4g}); " + ("the stop rule says go on" if stop is None
+                                                  else f"the stop rule stops, keeping step {stop}"))
         return 0
 
     factors = parse_list(args.factors, "--factors")

@@ -9,7 +9,7 @@ from demcal.doe.designs import (
     to_coded,
     to_natural,
 )
-from demcal.doe.steepest import select_step, steepest_ascent_path
+from demcal.doe.steepest import select_step, steepest_ascent_path, stop_index, walk_path
 
 __all__ = [
     "PB_GENERATORS",
@@ -18,6 +18,8 @@ __all__ = [
     "plackett_burman",
     "select_step",
     "steepest_ascent_path",
+    "stop_index",
     "to_coded",
     "to_natural",
+    "walk_path",
 ]

@@ -56,3 +56,54 @@ def select_step(responses, target) -> int:
     if r.size == 0 or not np.all(np.isfinite(r)):
         raise InputError("responses", "need at least one finite response")
     return int(np.argmin(np.abs(r - float(target))))
+
+
+def stop_index(responses, target, tol=None, patience=1):
+    """Stop rule on the distance to the target along a path, for sequential walking.
+
+    Given the responses observed so far (in path order), return the index of the step to
+    keep once the walk should stop, or None to go on:
+
+    - stop at the first step within ``tol`` of the target (when ``tol`` is given);
+    - stop when the distance ``|y - target|`` has grown for ``patience`` consecutive steps
+      after its minimum (the path has passed the target); keep the nearest step.
+    """
+    r = np.asarray(responses, dtype=float)
+    if r.size == 0:
+        return None
+    if not np.all(np.isfinite(r)):
+        raise InputError("responses", "responses must be finite")
+    if int(patience) < 1:
+        raise InputError("patience", "must be >= 1")
+    d = np.abs(r - float(target))
+    if tol is not None:
+        hit = np.flatnonzero(d <= float(tol))
+        if hit.size:
+            return int(hit[0])
+    best = int(np.argmin(d))
+    after = d[best + 1:]
+    if after.size >= int(patience) and np.all(np.diff(np.r_[d[best], after]) > 0):
+        return best
+    return None
+
+
+def walk_path(path, evaluate, target, tol=None, patience=1):
+    """Walk a path step by step, calling ``evaluate(row) -> response``, until
+    :func:`stop_index` says stop (or the path ends).
+
+    Parameters
+    ----------
+    path : DataFrame from :func:`steepest_ascent_path` (``step`` column + factors).
+    evaluate : callable taking a dict ``{factor: value}`` (natural units).
+
+    Returns ``(responses list, chosen index)``; the chosen index is the nearest step when
+    the path ends without a stop.
+    """
+    responses = []
+    factors = [c for c in path.columns if c != "step"]
+    for _, row in path.iterrows():
+        responses.append(float(evaluate({f: float(row[f]) for f in factors})))
+        k = stop_index(responses, target, tol, patience)
+        if k is not None:
+            return responses, k
+    return responses, select_step(responses, target)

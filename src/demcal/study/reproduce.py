@@ -405,13 +405,11 @@ def _bbd(o: _Out):
                   int(r.df), r.F if r.term != "Intercept" else ""]
                  for _, r in rs.terms_.iterrows()])
         lof = rs.lack_of_fit_
+        aov = rs.anova_table()
+        o.table(["source", "sum of squares", "df", "mean square", "F", "p"],
+                [[r.source, r.sum_sq, int(r.df), r.mean_sq, r.F, r.p]
+                 for _, r in aov.iterrows()], caption="ANOVA (Type III sums of squares)")
         o.table(["statistic", "value"], [
-            ["model SS / df", f"{rs.ss_model_:.4f} / {rs.df_model_:g}"],
-            ["model F, p", f"{rs.F_:.3f}, {rs.p_:.4g}"],
-            ["residual SS / df / MS",
-             f"{rs.ss_resid_:.4f} / {rs.df_resid_:g} / {rs.ms_resid_:.4f}"],
-            ["lack of fit F (df), p", "n/a" if lof is None else
-             f"{lof['F']:.3f} ({lof['df_lof']:g}, {lof['df_pe']:g}), {lof['p']:.4g}"],
             ["pure error SD [deg]", "n/a" if lof is None else
              f"{math.sqrt(lof['ss_pe'] / lof['df_pe']):.3f}"],
             ["R2", rs.r2_], ["adjusted R2", rs.adj_r2_], ["predicted R2", rs.pred_r2_],
@@ -419,6 +417,12 @@ def _bbd(o: _Out):
             ["std. dev. [deg]", rs.std_dev_], ["mean [deg]", rs.mean_],
         ])
         o.p("Coded equation: " + rs.equation())
+        nat = rs.natural_coefficients(lows, highs)
+        eq = " ".join(f"{'+' if v >= 0 else '-'} {abs(v):.6g}"
+                      + ("" if k == "Intercept" else f"*{k}") for k, v in nat.items())
+        eq = eq[2:] if eq.startswith("+ ") else "-" + eq[2:]
+        o.p("Natural-unit equation (A = e, B = mu_s, C = mu_r wheat-steel; exact expansion "
+            "of the coded one, large coefficients because the box is narrow): y = " + eq)
         o.check(Check(o.section, f"{title}: R2 / adj. R2 / pred. R2", None,
                       f"{rs.r2_:.4f} / {rs.adj_r2_:.4f} / {rs.pred_r2_:.4f}", None,
                       f"model p = {rs.p_:.4g}; significant terms: " + ", ".join(
