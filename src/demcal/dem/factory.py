@@ -416,7 +416,8 @@ class Factory:
         """Insert the bodies due by ``sim.t``; returns how many were inserted.
 
         Reads ``sim.model.template_centres/template_radii`` (body frame about the centre
-        of mass), ``sim.model.walls``, ``sim.state.sphere_pos``, ``sim.state.sphere_radius``
+        of mass), the walls (``sim.state.walls``, else ``sim.model.walls``),
+        ``sim.state.sphere_pos``, ``sim.state.sphere_radius``
         and calls ``sim.add_bodies(template_ids, positions, quats, velocities, omegas)``.
         """
         want = self.due(sim.t) - self.n_inserted
@@ -428,9 +429,10 @@ class Factory:
         radius = getattr(state, "sphere_radius", None)
         if radius is None:
             radius = model.sphere_radius
-        bodies = self.propose(
-            want, None, state.sphere_pos, radius, getattr(model, "walls", None), templates
-        )
+        wa = getattr(state, "walls", None)  # live poses (moving walls)
+        if wa is None:
+            wa = getattr(model, "walls", None)
+        bodies = self.propose(want, None, state.sphere_pos, radius, wa, templates)
         if not bodies:
             return 0
         ids = []

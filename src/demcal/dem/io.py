@@ -145,8 +145,8 @@ class VTKWriter:
 
     Reads ``sim.t``, ``sim.state.sphere_pos``, the sphere radius (``state.sphere_radius``
     or ``model.sphere_radius``), the sphere velocity (``state.sphere_vel`` or else the
-    body velocity ``state.body_vel[model.sphere_body]``), ``model.sphere_body`` and the
-    compiled walls ``model.walls`` (current poses in its group arrays).
+    body velocity ``state.body_vel[state.sphere_body]``), ``state.sphere_body`` and the
+    compiled walls ``state.walls`` (live poses; else ``model.walls``).
     """
 
     def __init__(self, directory, every=None, binary=True, walls=True, resolution=48):
@@ -163,10 +163,12 @@ class VTKWriter:
 
     def __call__(self, sim):
         t = float(sim.t)
+        # the engine fires operations up to half a step early: allow that much
+        tol = max(0.5 * float(getattr(sim, "dt", 0.0) or 0.0), 1e-9 * (self.every or 0.0))
         if (
             self.every is not None
             and self._last_t is not None
-            and t < self._last_t + self.every * (1.0 - 1e-9)
+            and t < self._last_t + self.every - tol
         ):
             return False
         self.write(sim)
@@ -198,7 +200,9 @@ class VTKWriter:
         write_vtu(self.directory / name, pos, data, self.binary)
         self._sphere_entries.append((t, name))
         write_pvd(self.directory / "spheres.pvd", self._sphere_entries)
-        wa = getattr(model, "walls", None)
+        wa = getattr(state, "walls", None)  # the live poses
+        if wa is None:
+            wa = getattr(model, "walls", None)
         if self.walls and wa is not None and getattr(wa, "n_groups", 0):
             self._write_walls(wa, t)
         self.count += 1
