@@ -130,6 +130,15 @@ def render(result, out_dir, figures=True):
     rows = _check_rows(dis)
     md += _md_table(hdr, rows)
     ht.append(_html_table(hdr, rows))
+    fnd = result.findings
+    if fnd:
+        head = f"Other findings ({len(fnd)}; nothing published to compare with)"
+        md.append(f"## {head}\n")
+        ht.append(f"<h2>{html.escape(head)}</h2>")
+        hdr_f = ["section", "quantity", "recomputed", "note"]
+        rows_f = [[r[0], r[1], r[3], r[4]] for r in _check_rows(fnd)]
+        md += _md_table(hdr_f, rows_f)
+        ht.append(_html_table(hdr_f, rows_f))
     fig_dir = out / "figures"
     n_fig = 0
     for b in result.blocks:

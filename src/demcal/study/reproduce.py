@@ -32,6 +32,7 @@ class Check:
     recomputed: object
     agree: bool | None  # None: nothing published to compare with
     note: str = ""
+    finding: bool = False  # noteworthy although nothing published contradicts it
 
     def __post_init__(self):
         conv = lambda v: v.item() if isinstance(v, np.generic) else v
@@ -49,12 +50,18 @@ class StudyReproduction:
     def disagreements(self) -> list[Check]:
         return [c for c in self.checks if c.agree is False]
 
+    @property
+    def findings(self) -> list[Check]:
+        """Noteworthy results with no published figure to contradict."""
+        return [c for c in self.checks if c.finding and c.agree is not False]
+
     def to_dict(self):
         return {
             "summary": self.summary,
             "n_checks": len(self.checks),
             "n_compared": sum(c.agree is not None for c in self.checks),
             "disagreements": [asdict(c) for c in self.disagreements],
+            "findings": [asdict(c) for c in self.findings],
             "checks": [asdict(c) for c in self.checks],
         }
 
@@ -150,7 +157,7 @@ def _grain(o: _Out):
                   None, round(gf.true_density.mean, 1), None,
                   "below typical wheat kernels (1300-1400): the ellipsoid overestimates the "
                   f"kernel volume; with it the bed porosity would be {gf.porosity:.2f}, "
-                  "implausibly low for grain (0.35-0.45)"))
+                  "implausibly low for grain (0.35-0.45)", finding=True))
     return gf
 
 
@@ -366,7 +373,8 @@ def _steepest_rubber(o: _Out):
                   f"run {k + 1}, x6 = {d.iloc[k, 1]}", None,
                   f"one-way ANOVA across the 8 steps: F = {F:.2f}, p = {p:.3g}; the chosen "
                   f"step's replicates span {reps[k].min():.2f}-{reps[k].max():.2f} deg "
-                  f"(SD {s[k]:.2f}); x6 = 0.03-0.05 lies below the PB range 0.06-0.10"))
+                  f"(SD {s[k]:.2f}); x6 = 0.03-0.05 lies below the PB range 0.06-0.10",
+                  finding=True))
     o.p(f"Nearest step to 28.30 deg: run {k + 1} (x6 = {d.iloc[k, 1]}). One-way ANOVA of the "
         f"replicates across steps: F = {F:.2f}, p = {p:.3g}. Steps 1-3 (x6 = 0.03-0.05) lie "
         "outside the screened range of x6 (0.06-0.10).")
@@ -389,12 +397,34 @@ def _bbd(o: _Out):
     same = sorted(map(tuple, X)) == sorted(map(tuple, box_behnken(3, 3)))
     o.check(Check(o.section, "table14 runs form a 3-factor Box-Behnken design with 3 centres",
                   None, str(same), None if same else False, ""))
-    lows, highs = lv.loc[-1].to_numpy(), lv.loc[1].to_numpy()
+    lows, mids, highs = lv.loc[-1].to_numpy(), lv.loc[0].to_numpy(), lv.loc[1].to_numpy()
     o.p(f"Design check: the 15 runs are a 3-factor Box-Behnken design with 3 centre points: "
         f"{same}. Natural levels A = x1 in [{lows[0]}, {highs[0]}], B = x2 in [{lows[1]}, "
         f"{highs[1]}], C = x3 in [{lows[2]}, {highs[2]}] (half ranges "
         f"{', '.join(f'{v:.3f}' for v in (highs - lows) / 2)}); the centre is the bench "
         "values.")
+    from scipy import stats
+
+    centre = y[np.all(X == 0, axis=1)]
+    sa = load_table("sa_steel")
+    at_c = sa[np.isclose(sa.iloc[:, 1], mids[0]) & np.isclose(sa.iloc[:, 2], mids[1])
+              & np.isclose(sa.iloc[:, 3], mids[2])]["angle_of_repose_deg"].to_numpy()
+    if len(centre) >= 2 and len(at_c):
+        sd_c = centre.std(ddof=1)
+        tc = (at_c[0] - centre.mean()) / (sd_c * math.sqrt(1 + 1 / len(centre)))
+        pc = 2 * stats.t.sf(abs(tc), len(centre) - 1)
+        txt = (f"The BBD centre ({mids[0]}, {mids[1]}, {mids[2]}) is the parameter set of "
+               f"table11 run 3, which gave {at_c[0]:.2f} deg there; its three BBD replicates "
+               f"give {', '.join(f'{v:.2f}' for v in centre)} (mean {centre.mean():.2f}, SD "
+               f"{sd_c:.2f}). A new run lies {at_c[0] - centre.mean():+.2f} deg from the "
+               f"centre mean (prediction t = {tc:.2f}, {len(centre) - 1} df, p = {pc:.3f}, not "
+               "significant with 2 df but large): choosing the step nearest the target from "
+               "single noisy runs favours a low draw, and the design ended up centred "
+               f"{centre.mean() - defaults.MEASURED_ANGLE_DEG:.1f} deg above the target.")
+        o.p(txt)
+        o.check(Check(o.section, "same parameter set: table11 run 3 vs the BBD centre runs [deg]",
+                      None, f"{at_c[0]:.2f} vs {centre.mean():.2f} +- {sd_c:.2f}", None, txt,
+                      finding=True))
     full = ResponseSurface("quadratic").fit(X, y, ["A", "B", "C"])
     red = full.reduce(ALPHA)
     for title, rs in (("Full quadratic model", full), (f"Reduced model (hierarchical backward "
@@ -431,6 +461,11 @@ def _bbd(o: _Out):
     o.fig("bbd", {"y": list(y), "fit": list(full.fitted_), "fit_red": list(red.fitted_)},
           "Box-Behnken runs: observed against predicted (full and reduced models)")
     return full, red, (lows, highs)
+
+
+def res_centre(rs):
+    """Predicted response at the coded centre."""
+    return float(rs.predict(np.zeros((1, len(rs.names_))))[0])
 
 
 def _inverse(o: _Out, full, red, box, random_state):
@@ -471,6 +506,16 @@ def _inverse(o: _Out, full, red, box, random_state):
             o.p("Range of the ridge inside the box (natural units): "
                 + "; ".join(f"{n} {rr[:, j].min():.4f}-{rr[:, j].max():.4f}"
                             for j, n in enumerate(("e", "mu_s", "mu_r"))))
+        if label == "full" and len(res.ridge_):
+            frac = float(np.mean(np.all(np.abs(res.ridge_) <= 1, axis=1)))
+            lo_r, hi_r = res.ridge_.min(axis=0), res.ridge_.max(axis=0)
+            o.check(Check(o.section, "where 28.30 deg is reached inside the BBD box (coded)",
+                          None, "; ".join(f"{n} {a:+.2f}..{b:+.2f}" for n, a, b in
+                                          zip("ABC", lo_r, hi_r, strict=True)), None,
+                          f"the target is reached only in a corner of the box; the centre "
+                          f"predicts {res_centre(rs):.2f} deg; reachable "
+                          f"{res.reachable_range_[0]:.2f}-{res.reachable_range_[1]:.2f} deg",
+                          finding=bool(frac > 0)))
         if res.nearest_ is not None and np.any(np.isclose(np.abs(res.nearest_), 1, atol=1e-6)):
             o.p("The solution nearest the bench values lies on the boundary of the coded box: "
                 "the region the Box-Behnken design explored (+-0.002 about the bench values) "
@@ -480,7 +525,9 @@ def _inverse(o: _Out, full, red, box, random_state):
                       "solutions [deg]", None, round(res.mean_random_response_, 3)
                       if res.mean_random_response_ is not None else None, None,
                       "the average of points on a curved ridge is not itself a solution; "
-                      "demcal reports the nearest-to-bench solution instead"))
+                      "demcal reports the nearest-to-bench solution instead",
+                      finding=res.mean_random_response_ is not None
+                      and abs(res.mean_random_response_ - target) > 0.005))
     o.fig("ridge", {"ridge": out["full"].ridge_.tolist(),
                     "nearest": None if out["full"].nearest_ is None else
                     out["full"].nearest_.tolist(),
