@@ -157,3 +157,9 @@ def test_anova_table_sums():
     assert np.isclose(t.loc["Lack of Fit", "sum_sq"] + t.loc["Pure Error", "sum_sq"],
                       t.loc["Residual", "sum_sq"])
     assert t.loc["Model", "df"] == 9 and t.loc["Cor Total", "df"] == 14
+
+
+def test_constant_response_is_refused():
+    D, _ = _noisy()
+    with pytest.raises(InputError, match="all responses are equal"):
+        ResponseSurface("linear").fit(D, np.ones(len(D)), list("ABC"))

@@ -36,3 +36,8 @@ def test_grain_warns_on_bulk_density(capsys):
     d = json.loads(out)
     assert rc == 0 and 985 < d["true_density_kg_m3"]["mean"] < 995
     assert "bulk density" in err
+
+
+def test_alias_names(capsys):
+    rc, out, _ = run(capsys, "lab", "static-friction", "--angles", "30", "--json")
+    assert rc == 0 and math.isclose(json.loads(out)["mean"], math.tan(math.radians(30)))

@@ -51,3 +51,9 @@ def test_grain_density_and_bulk_density_warning():
     assert any("bulk density" in str(x.message) for x in w)
     g2 = grain_figures(39.8, 7.02, 3.5, 3.12, particle_density=1350, warn=False)
     assert not any("particle density" in s for s in g2.warnings)
+
+
+def test_measured_volume_replaces_ellipsoid():
+    g = grain_figures(39.8, 7.02, 3.5, 3.12, volume_mm3=29.5, warn=False)
+    assert np.isclose(g.true_density.mean, 39.8e-6 / 29.5e-9)
+    assert not g.warnings

@@ -43,4 +43,6 @@ def check_xy(X, y, names=None):
     bad = ~np.isfinite(y)
     if bad.any():
         raise InputError("response", f"non-finite value in run {int(np.argmax(bad)) + 1}")
+    if np.ptp(y) == 0:
+        raise InputError("response", "all responses are equal; there is nothing to fit")
     return X, y, names

@@ -10,12 +10,15 @@ import sys
 def build_parser():
     p = argparse.ArgumentParser(prog="demcal lab", description=__doc__.split(":", 1)[1].strip())
     sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
-    s = sub.add_parser("slip", help="static friction mu_s = tan(slip angle)")
+    s = sub.add_parser("slip", aliases=["static-friction"],
+                       help="static friction mu_s = tan(slip angle)")
     s.add_argument("--angles", required=True, help="slip angles [deg], comma-separated")
-    d = sub.add_parser("drop", help="restitution e = sqrt(h_rebound / h_drop)")
+    d = sub.add_parser("drop", aliases=["restitution"],
+                       help="restitution e = sqrt(h_rebound / h_drop)")
     d.add_argument("--drop", required=True, help="drop height (one, or one per reading)")
     d.add_argument("--rebound", required=True, help="rebound heights, same unit")
-    r = sub.add_parser("roll", help="rolling friction S sin(theta) / (S cos(theta) + L)")
+    r = sub.add_parser("roll", aliases=["rolling-friction"],
+                       help="rolling friction S sin(theta) / (S cos(theta) + L)")
     r.add_argument("--theta", required=True, help="incline angle(s) [deg]")
     r.add_argument("--slope", required=True, help="slope length(s) S")
     r.add_argument("--distance", required=True, help="horizontal roll distances L, same unit")
@@ -26,8 +29,10 @@ def build_parser():
     g.add_argument("--thickness", required=True, type=float, help="[mm]")
     g.add_argument("--particle-density", type=float, help="a density to check [kg/m3]")
     g.add_argument("--bulk-density", type=float, help="bulk density [kg/m3] (for porosity)")
-    for q in (s, d, r, g):
+    g.add_argument("--volume", type=float, help="measured kernel volume [mm3] (else ellipsoid)")
+    for q, kind in ((s, "slip"), (d, "drop"), (r, "roll"), (g, "grain")):
         q.add_argument("--json", action="store_true")
+        q.set_defaults(kind=kind)
     return p
 
 
@@ -37,20 +42,21 @@ def main(argv: list[str]) -> int:
     from demcal.doe.io import parse_list
 
     nums = lambda text, field: parse_list(text, field, float)
-    if args.action == "slip":
+    if args.kind == "slip":
         res = lab.static_friction(nums(args.angles, "--angles")).to_dict()
         label = "static friction"
-    elif args.action == "drop":
+    elif args.kind == "drop":
         res = lab.restitution(nums(args.drop, "--drop"), nums(args.rebound, "--rebound")).to_dict()
         label = "restitution"
-    elif args.action == "roll":
+    elif args.kind == "roll":
         res = lab.rolling_friction(nums(args.theta, "--theta"), nums(args.slope, "--slope"),
                                    nums(args.distance, "--distance")).to_dict()
         label = "rolling friction"
     else:
         g = lab.grain_figures(nums(args.mass_1000, "--mass-1000"), args.length, args.width,
                               args.thickness, particle_density=args.particle_density,
-                              bulk_density=args.bulk_density, warn=False)
+                              bulk_density=args.bulk_density, warn=False,
+                              volume_mm3=args.volume)
         res = g.to_dict()
         if args.json:
             print(json.dumps(res, indent=2))

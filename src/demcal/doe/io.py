@@ -37,6 +37,8 @@ def read_runs(path, factors, response):
     df.columns = [c.strip() for c in df.columns]
     if len(set(factors)) != len(factors):
         raise InputError("--factors", "factor names must be unique")
+    if response in factors:
+        raise InputError("--response", f"{response!r} is also listed as a factor")
     cols = list(factors) + [response]
     for c in cols:
         if c not in df.columns:

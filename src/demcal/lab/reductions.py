@@ -135,11 +135,14 @@ def check_particle_density(density, field="density") -> str | None:
 
 
 def grain_figures(thousand_grain_mass_g, length_mm, width_mm, thickness_mm,
-                  particle_density=None, bulk_density=None, warn=True) -> GrainFigures:
+                  particle_density=None, bulk_density=None, warn=True,
+                  volume_mm3=None) -> GrainFigures:
     """True density of a kernel from its 1000-grain mass and tri-axial sizes.
 
     rho = (m_1000 / 1000) / V, V = pi/6 L W T (ellipsoid with axes L, W, T).
     ``thousand_grain_mass_g`` may hold several samples [g]; sizes are means [mm].
+    ``volume_mm3``, a measured kernel volume (e.g. by gas pycnometry or liquid
+    displacement, per grain) replaces the ellipsoid when given.
     ``particle_density`` [kg/m3], a density someone calls the particle density, is checked
     (:func:`check_particle_density`); ``bulk_density`` [kg/m3] gives the bed porosity
     1 - rho_bulk / rho_true.
@@ -149,10 +152,15 @@ def grain_figures(thousand_grain_mass_g, length_mm, width_mm, thickness_mm,
             ((length_mm, "length_mm"), (width_mm, "width_mm"), (thickness_mm, "thickness_mm"))]
     if np.any(m <= 0) or min(dims) <= 0:
         raise InputError("grain", "masses and sizes must be > 0")
-    vol = math.pi / 6 * dims[0] * dims[1] * dims[2] * 1e-9
+    if volume_mm3 is None:
+        vol = math.pi / 6 * dims[0] * dims[1] * dims[2] * 1e-9
+    else:
+        vol = float(_array(volume_mm3, "volume_mm3")[0]) * 1e-9
+        if vol <= 0:
+            raise InputError("volume_mm3", "must be > 0")
     rho = summarize(m * 1e-3 / 1000 / vol)
     notes = []
-    if rho.mean < BULK_DENSITY_SUSPECT_BELOW:
+    if rho.mean < BULK_DENSITY_SUSPECT_BELOW and volume_mm3 is None:
         notes.append(f"the ellipsoid estimate of the true density, {rho.mean:.0f} kg/m3, is "
                      "below typical wheat kernel densities (1300-1400 kg/m3): the ellipsoid "
                      "pi/6 L W T overestimates the kernel volume (crease, tapered ends), or "
