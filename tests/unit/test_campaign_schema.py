@@ -41,6 +41,9 @@ def test_presets_quick_and_faithful():
     assert p.name == "quick" and "QUICK PRESET" in p.label
     assert q.replicates == 1 and q.virtual_test.n_grains < 300
     assert q.stages.validation.replicates >= 2
+    assert all(x.steps_back + x.steps_forward <= 3 for x in q.stages.steepest_ascent)
+    assert q.stages.box_behnken.center_points == 2
+    assert q.virtual_test.options["settle"] == "energy"
     f, _ = apply_preset(s, "faithful")
     assert f.replicates == 3 and f.virtual_test.n_grains == 600
     with pytest.raises(InputError) as e:
@@ -131,3 +134,11 @@ def test_not_toml_and_missing_file(tmp_path):
         load_study(p)
     with pytest.raises(InputError, match="no such study file"):
         load_study(tmp_path / "nope.toml")
+
+
+def test_engine_version_follows_the_engine_source():
+    from demcal.campaign.tasks import get_test, source_digest
+
+    v = get_test("repose").engine_version()
+    assert v.startswith("demcal ") and source_digest() in v
+    assert source_digest(("campaign",)) != source_digest()

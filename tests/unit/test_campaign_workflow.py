@@ -63,16 +63,21 @@ def test_rerun_reuses_everything_and_changed_study_reuses_unchanged(tmp_path):
     _, r2 = run(standin_study(), store, tmp_path)
     assert r2["runs"]["computed"] == 0 and r2["runs"]["reused"] == r1["runs"]["total"]
     assert r2["calibrated"] == r1["calibrated"]
-    # a changed study: one more Box-Behnken centre point and a wider equivalence margin
+    # a changed study, (a) only in the validation's equivalence margin: nothing to compute
     s = standin_study()
-    st = replace(s.stages, box_behnken=replace(s.stages.box_behnken, center_points=4),
-                 validation=replace(s.stages.validation, equivalence_margin=1.5))
+    st = replace(s.stages, validation=replace(s.stages.validation, equivalence_margin=1.5))
     _, r3 = run(replace(s, stages=st), store, tmp_path)
-    assert r3["runs"]["computed"] >= 1  # the new centre point (and what follows from it)
-    n_before_bbd = sum(len(g["hashes"]) for g in r1["screening"].values()) + sum(
-        len(p["hashes"]) for p in r1["steepest_ascent"].values())
-    assert r3["runs"]["reused"] >= n_before_bbd + 15  # screening, paths, the old BBD runs
+    assert r3["runs"]["computed"] == 0
     assert r3["validation"]["steel"]["tost"]["margin"] == 1.5
+    # (b) in the steel group's path step: screening and the rubber path are reused
+    sa = tuple(replace(x, step=0.3) if x.group == "steel" else x
+               for x in s.stages.steepest_ascent)
+    _, r4 = run(replace(s, stages=replace(s.stages, steepest_ascent=sa)), store, tmp_path)
+    unchanged = sum(len(g["hashes"]) for g in r1["screening"].values()) + len(
+        r1["steepest_ascent"]["rubber"]["hashes"])
+    assert r4["runs"]["reused"] >= unchanged
+    assert r4["runs"]["computed"] >= 1
+    assert r4["steepest_ascent"]["steel"]["rate"] == 0.3
 
 
 def test_no_significant_factor_falls_back_to_largest_effect(tmp_path):

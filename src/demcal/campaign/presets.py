@@ -10,7 +10,9 @@ extra virtual-test options). The study file may define or refine presets in
   reference funnel case (the study's EDEM value is not published).
 - ``quick``: the whole workflow on a 2-core machine in under half an hour: ~160 grains,
   shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step), one replicate per design
-  point (validation keeps 3 so that its t-test has degrees of freedom). Its numbers
+  point (validation keeps 3 so that its t-test has degrees of freedom), paths of 1 step
+  back and 2 forward (one extension at most), 2 Box-Behnken centre points, and piles
+  stopped by the kinetic-energy gate (``settle = "energy"``, at most 1.5 s). Its numbers
   are a demonstration of the workflow, not a calibration: the report says QUICK PRESET.
 """
 
@@ -35,12 +37,17 @@ BUILTIN: dict[str, Preset] = {
     ),
     "quick": Preset(
         name="quick",
-        label="QUICK PRESET (reduced grains, shear modulus and replicates: "
-        "a demonstration of the workflow, not a calibration)",
+        label="QUICK PRESET (reduced grains, shear modulus, replicates and path steps, "
+        "piles stopped once settled: a demonstration of the workflow, not a calibration)",
         n_grains=160,
         shear_modulus=2.0e6,
         replicates=1,
         validation_replicates=3,
+        steps_back=1,
+        steps_forward=2,
+        max_extra_steps=1,
+        center_points=2,
+        options={"settle": "energy", "t_end": 1.5},
     ),
 }
 
@@ -80,6 +87,14 @@ def apply_preset(study: Study, name: str | None = None) -> tuple[Study, Preset]:
         stages = replace(
             stages, validation=replace(stages.validation, replicates=p.validation_replicates)
         )
+    path_kw = {k: getattr(p, k) for k in ("steps_back", "steps_forward", "max_extra_steps")
+               if getattr(p, k) is not None}
+    if path_kw:
+        sa = tuple(replace(x, **path_kw) for x in stages.steepest_ascent)
+        stages = replace(stages, steepest_ascent=sa)
+    if p.center_points is not None and stages.box_behnken is not None:
+        stages = replace(stages, box_behnken=replace(stages.box_behnken,
+                                                     center_points=p.center_points))
     s = replace(
         study,
         virtual_test=vt,

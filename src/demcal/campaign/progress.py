@@ -97,7 +97,8 @@ class Progress:
                 info = self._read(h)
                 if info and "t" in info:
                     end = f"/{info['t_end']:.2g}" if "t_end" in info else ""
-                    run.append(f"{label} {info['t']:.3g}{end} s")
+                    extra = f" {info['n_bodies']} grains" if "n_bodies" in info else ""
+                    run.append(f"{label} {info['t']:.3g}{end} s{extra}")
                 else:
                     run.append(f"{label} starting")
             if run:

@@ -606,16 +606,18 @@ class Preset:
     shear_modulus: float | None = None
     replicates: int | None = None
     validation_replicates: int | None = None
+    steps_back: int | None = None
+    steps_forward: int | None = None
+    max_extra_steps: int | None = None
+    center_points: int | None = None
     options: dict[str, Any] = field(default_factory=dict)
 
+    INTS = {"n_grains": 1, "replicates": 1, "validation_replicates": 2, "steps_back": 0,
+            "steps_forward": 0, "max_extra_steps": 0, "center_points": 1}
+
     def to_dict(self) -> dict:
-        d = {
-            "label": self.label or None,
-            "n_grains": self.n_grains,
-            "shear_modulus": self.shear_modulus,
-            "replicates": self.replicates,
-            "validation_replicates": self.validation_replicates,
-        }
+        d = {"label": self.label or None, "shear_modulus": self.shear_modulus}
+        d.update({k: getattr(self, k) for k in self.INTS})
         d = _drop_none(d)
         if self.options:
             d["options"] = copy.deepcopy(self.options)
@@ -623,24 +625,20 @@ class Preset:
 
     @classmethod
     def from_dict(cls, name, d, where) -> Preset:
-        _take(d, where, {"label", "n_grains", "shear_modulus", "replicates",
-                         "validation_replicates", "options"})
+        _take(d, where, {"label", "shear_modulus", "options", *cls.INTS})
         opts = d.get("options", {})
         if not isinstance(opts, dict):
             raise InputError(f"{where}.options", "expected a table")
         sm = d.get("shear_modulus")
+        ints = {k: _int(d, k, where, lo=lo) for k, lo in cls.INTS.items() if k in d}
         return cls(
             name=name,
             label=_str(d, "label", where, ""),
-            n_grains=_int(d, "n_grains", where, lo=1) if "n_grains" in d else None,
             shear_modulus=None
             if sm is None
             else check_range(f"{where}.shear_modulus", sm, lo=0.0, lo_open=True),
-            replicates=_int(d, "replicates", where, lo=1) if "replicates" in d else None,
-            validation_replicates=_int(d, "validation_replicates", where, lo=2)
-            if "validation_replicates" in d
-            else None,
             options=copy.deepcopy(opts),
+            **ints,
         )
 
 

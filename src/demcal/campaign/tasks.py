@@ -41,19 +41,33 @@ def _repose(**kw):
     return run_repose(**kw)
 
 
+#: packages whose code decides a pile's angle: their source enters the engine version
+ENGINE_PACKAGES = ("dem", "virtual", "grain", "imaging")
+
+
+def source_digest(packages=ENGINE_PACKAGES) -> str:
+    """SHA-256 (12 hex) of the Python sources of ``demcal.<package>`` for each package.
+
+    A released version number does not change while the engine is being developed; the
+    digest does, so a store never reuses a run computed by different engine code.
+    """
+    import hashlib
+
+    import demcal
+
+    root = Path(demcal.__file__).parent
+    h = hashlib.sha256()
+    for pkg in packages:
+        for f in sorted((root / pkg).rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def _demcal_version() -> str:
     import demcal
 
-    v = f"demcal {demcal.__version__}"
-    try:  # the engine may declare its own version; importing demcal.dem is light
-        import demcal.dem as dem
-
-        ev = getattr(dem, "__version__", None) or getattr(dem, "ENGINE_VERSION", None)
-        if ev:
-            v += f"; engine {ev}"
-    except Exception:  # pragma: no cover - engine not importable: the run will say why
-        pass
-    return v
+    return f"demcal {demcal.__version__}; engine source {source_digest()}"
 
 
 REGISTRY: dict[str, VirtualTest] = {
@@ -85,9 +99,10 @@ class ProgressFile:
     ``t_end``) or an object with such attributes.
     """
 
-    def __init__(self, path: str | os.PathLike, every: float = 1.0):
+    def __init__(self, path: str | os.PathLike, every: float = 1.0, t_end: float | None = None):
         self.path = str(path)
         self.every = every
+        self.t_end = t_end
         self._last = 0.0
 
     def __call__(self, *args, **kwargs):
@@ -96,6 +111,8 @@ class ProgressFile:
             return
         self._last = now
         info = _progress_info(args, kwargs)
+        if self.t_end is not None:
+            info.setdefault("t_end", float(self.t_end))
         tmp = self.path + ".tmp"
         try:
             with open(tmp, "w") as fh:
@@ -123,7 +140,7 @@ def _progress_info(args, kwargs) -> dict:
         if isinstance(v, int | float):
             out["t_end"] = float(v)
             break
-    for key in ("inserted", "n_bodies", "stage", "phase"):
+    for key in ("inserted", "n_bodies", "stage", "phase", "kinetic"):
         v = get(key)
         if isinstance(v, int | float | str):
             out[key] = v
@@ -166,7 +183,7 @@ def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None 
     t0 = time.perf_counter()
     kw = dict(kwargs)
     if progress_path and _accepts(fn, "progress"):
-        kw["progress"] = ProgressFile(progress_path)
+        kw["progress"] = ProgressFile(progress_path, t_end=kw.get("t_end"))
     if out_dir and _accepts(fn, "out_dir"):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         kw["out_dir"] = out_dir

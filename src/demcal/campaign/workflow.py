@@ -626,9 +626,8 @@ class Campaign:
         for pi, plate in enumerate(v.plates):
             cmp = compare_to_measurement(y[pi], st.target.mean, st.target.sd, st.target.n,
                                          margin=v.equivalence_margin, alpha=st.alpha)
-            pictures = [r.get(k) for r in resp[pi * v.replicates:(pi + 1) * v.replicates]
-                        for k in ("png", "png_path", "picture", "image", "image_path")
-                        if isinstance(r.get(k), str)]
+            pictures = [p for r in resp[pi * v.replicates:(pi + 1) * v.replicates]
+                        for p in _pictures(r)]
             out[plate] = {**cmp, "pictures": pictures,
                           "responses": resp[pi * v.replicates:(pi + 1) * v.replicates],
                           "hashes": [s.hash for s in specs[pi * v.replicates:
@@ -656,6 +655,16 @@ class Campaign:
                 row[f"{prop}_source"] = src
             rows.append(row)
         return rows
+
+
+def _pictures(resp: dict) -> list[str]:
+    """PNG paths a test's result names (``files.pile_png`` from run_repose, or top level)."""
+    found = []
+    for d in (resp, resp.get("files") or {}):
+        if isinstance(d, dict):
+            found += [v for k, v in d.items()
+                      if isinstance(v, str) and v.lower().endswith(".png")]
+    return found
 
 
 def _jsonable(x):
