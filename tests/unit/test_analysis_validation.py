@@ -66,3 +66,15 @@ def test_bad_inputs():
         tost_one_sample(SIM, 28.3, 0)
     with pytest.raises(InputError, match="n2"):
         welch_from_summary(1, 1, 3, 1, 1, 1)
+
+
+def test_tost_welch_by_hand():
+    from demcal.analysis import tost_welch_from_summary
+
+    m1, s1, n1, m2, s2, n2, d = 28.2, 0.2, 6, 28.3, 0.25, 10, 0.5
+    v = s1**2 / n1 + s2**2 / n2
+    df = v**2 / ((s1**2 / n1) ** 2 / (n1 - 1) + (s2**2 / n2) ** 2 / (n2 - 1))
+    se = math.sqrt(v)
+    p = max(stats.t.sf((m1 - m2 + d) / se, df), stats.t.cdf((m1 - m2 - d) / se, df))
+    r = tost_welch_from_summary(m1, s1, n1, m2, s2, n2, d)
+    assert np.isclose(r["p"], p) and np.isclose(r["df"], df) and r["equivalent"]

@@ -51,3 +51,17 @@ def test_text_output_has_verdict(capsys):
     rc, out, _ = run(capsys, "stats", "ttest", "--sample", "1,2,3", "--ref-mean", "2",
                      "--ref-sd", "1", "--ref-n", "5", "--margin", "2")
     assert rc == 0 and "TOST" in out and "Equivalence" in out
+
+
+def test_real_entry_point_subprocess():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "demcal", "stats", "ttest", "--sample",
+                        "1.0,2.0,3.0", "--ref-mean", "2", "--ref-sd", "1", "--ref-n", "4",
+                        "--json"], capture_output=True, text=True)
+    assert r.returncode == 0 and set(json.loads(r.stdout)) >= {"one_sample", "welch"}
+    r = subprocess.run([sys.executable, "-m", "demcal", "stats", "ttest", "--sample", "1",
+                        "--ref-mean", "2", "--ref-sd", "1", "--ref-n", "4", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stdout == "" and "sample" in r.stderr

@@ -11,6 +11,7 @@ from demcal.analysis.validation import (
     compare_to_measurement,
     one_sample_ttest,
     tost_one_sample,
+    tost_welch_from_summary,
     welch_from_summary,
 )
 
@@ -24,5 +25,6 @@ __all__ = [
     "one_sample_ttest",
     "screening_anova",
     "tost_one_sample",
+    "tost_welch_from_summary",
     "welch_from_summary",
 ]

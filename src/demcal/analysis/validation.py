@@ -86,6 +86,23 @@ def tost_one_sample(sample, mu, margin, alpha=0.05) -> dict:
             "ci90": [float(d - tq * se), float(d + tq * se)], "equivalent": bool(p < alpha)}
 
 
+def tost_welch_from_summary(m1, s1, n1, m2, s2, n2, margin, alpha=0.05) -> dict:
+    """TOST of m1 - m2 within +-margin with Welch's standard error and df, so that the
+    uncertainty of the measured mean counts too (Schuirmann 1987, Welch 1947)."""
+    from scipy import stats
+
+    if not margin > 0:
+        raise InputError("margin", f"must be > 0, got {margin}")
+    w = welch_from_summary(m1, s1, n1, m2, s2, n2)
+    se, df, d = w["se"], w["df"], w["mean_diff"]
+    t_lo, t_hi = (d + margin) / se, (d - margin) / se
+    p_lo, p_hi = float(stats.t.sf(t_lo, df)), float(stats.t.cdf(t_hi, df))
+    p = max(p_lo, p_hi)
+    return {"margin": float(margin), "t_lower": float(t_lo), "p_lower": p_lo,
+            "t_upper": float(t_hi), "p_upper": p_hi, "df": float(df), "p": p,
+            "equivalent": bool(p < alpha)}
+
+
 def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0.05) -> dict:
     """Simulated replicates vs a measurement (mean, SD, n): tests and a plain verdict.
 
@@ -104,6 +121,8 @@ def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0
     welch = welch_from_summary(one["mean"], one["sd"], one["n"], float(ref_mean),
                                float(ref_sd), ref_n)
     tost = None if margin is None else tost_one_sample(x, ref_mean, float(margin), alpha)
+    tost_w = None if margin is None else tost_welch_from_summary(
+        one["mean"], one["sd"], one["n"], ref_mean, ref_sd, ref_n, float(margin), alpha)
     diff = one["mean_diff"]
     words = []
     if one["p"] < alpha or welch["p"] < alpha:
@@ -120,8 +139,13 @@ def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0
         )
     if tost is None:
         words.append("Equivalence was not tested (give a margin for TOST).")
+    elif tost["equivalent"] and tost_w["equivalent"]:
+        words.append(f"Equivalence within +-{margin:g} is shown (TOST p = {tost['p']:.3g}; "
+                     f"with the measurement's uncertainty, Welch TOST p = {tost_w['p']:.3g}).")
     elif tost["equivalent"]:
-        words.append(f"Equivalence within +-{margin:g} is shown (TOST p = {tost['p']:.3g}).")
+        words.append(f"Equivalence within +-{margin:g} is shown against the measured mean "
+                     f"taken as exact (TOST p = {tost['p']:.3g}) but not once its uncertainty "
+                     f"counts (Welch TOST p = {tost_w['p']:.3g}).")
     else:
         words.append(
             f"Equivalence within +-{margin:g} is NOT shown (TOST p = {tost['p']:.3g} >= "
@@ -129,4 +153,4 @@ def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0
         )
     return {"sample": [float(v) for v in x], "ref_mean": float(ref_mean), "ref_sd": float(ref_sd),
             "ref_n": int(ref_n), "alpha": float(alpha), "one_sample": one, "welch": welch,
-            "tost": tost, "verdict": " ".join(words)}
+            "tost": tost, "tost_welch": tost_w, "verdict": " ".join(words)}

@@ -550,6 +550,9 @@ def _validation(o: _Out, margin):
         ["Welch (3 simulations vs 10 measurements, SD 0.25)", w["t"], w["df"], w["p"]],
         [f"TOST, margin +-{margin:g} deg", f"{t['t_lower']:.3f} / {t['t_upper']:.3f}", t["df"],
          t["p"]],
+        [f"TOST with Welch's SE and df, margin +-{margin:g} deg",
+         f"{res['tost_welch']['t_lower']:.3f} / {res['tost_welch']['t_upper']:.3f}",
+         res["tost_welch"]["df"], res["tost_welch"]["p"]],
     ])
     o.p(f"Simulated {', '.join(map(str, sim))} deg: mean {one['mean']:.3f}, SD {one['sd']:.3f}; "
         f"relative error {100 * abs(one['mean_diff']) / defaults.MEASURED_ANGLE_DEG:.2f} %. "
