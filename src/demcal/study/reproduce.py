@@ -340,7 +340,7 @@ def _steepest_steel(o: _Out, pb):
     return T
 
 
-def _steepest_rubber(o: _Out):
+def _steepest_rubber(o: _Out, pb):
     from scipy import stats
 
     o.h("Steepest ascent, rubber group (table12)")
@@ -378,6 +378,30 @@ def _steepest_rubber(o: _Out):
     o.p(f"Nearest step to 28.30 deg: run {k + 1} (x6 = {d.iloc[k, 1]}). One-way ANOVA of the "
         f"replicates across steps: F = {F:.2f}, p = {p:.3g}. Steps 1-3 (x6 = 0.03-0.05) lie "
         "outside the screened range of x6 (0.06-0.10).")
+    # the PB centre (every factor at its middle level) against the path's step there
+    lv = load_table("pb_rubber_levels").set_index("factor")
+    mid6 = float(lv.loc["x6", "middle"])
+    at = np.flatnonzero(np.isclose(d.iloc[:, 1].to_numpy(float), mid6))
+    if len(at):
+        j = int(at[0])
+        se0 = math.sqrt(pb.resid["ms"] / 12)
+        r1 = stats.ttest_1samp(reps[j], pb.intercept)
+        coef6 = float(pb.table.loc["x6", "coef"])
+        way = "raise" if (pb.intercept < target) == (coef6 > 0) else "lower"
+        txt = (f"With every factor at its middle level (x6 = {mid6:g}) the PB fit predicts "
+               f"{pb.intercept:.2f} deg (SE {se0:.2f}); the path's step at x6 = {mid6:g} gave "
+               f"{', '.join(f'{v:.2f}' for v in reps[j])} (mean {m[j]:.2f}), "
+               f"{m[j] - pb.intercept:+.2f} deg off (one-sample t = {r1.statistic:.2f}, p = "
+               f"{r1.pvalue:.3f}), if the other factors were at their middle levels as the "
+               f"study says. The PB coefficient of x6 is {coef6:+.3f} deg per coded unit and the "
+               f"PB centre lies {'below' if pb.intercept < target else 'above'} the target, so "
+               f"steepest ascent would {way} x6 from {mid6:g}; the path instead spans "
+               f"{d.iloc[0, 1]:g}-{d.iloc[-1, 1]:g} "
+               f"and the chosen x6 = {d.iloc[k, 1]:g} lies outside the screened range.")
+        o.p(txt)
+        o.check(Check(o.section, "rubber group: PB centre prediction vs the path at x6 = 0.08 "
+                      "[deg]", None, f"{pb.intercept:.2f} vs {m[j]:.2f}", None, txt,
+                      finding=True))
     o.fig("rubber", {"x": list(d.iloc[:, 1]), "reps": reps.tolist(), "mean_pub":
                      list(d.mean_as_published), "sd_pub": list(d.sd_as_published),
                      "target": target},
@@ -385,7 +409,7 @@ def _steepest_rubber(o: _Out):
     return k
 
 
-def _bbd(o: _Out):
+def _bbd(o: _Out, pb):
     from demcal.analysis import ResponseSurface
     from demcal.doe import box_behnken
 
@@ -422,6 +446,11 @@ def _bbd(o: _Out):
                "single noisy runs favours a low draw, and the design ended up centred "
                f"{centre.mean() - defaults.MEASURED_ANGLE_DEG:.1f} deg above the target.")
         o.p(txt)
+        se0 = math.sqrt(pb.resid["ms"] / 12)
+        txt += (f" The steel PB fit predicts {pb.intercept:.2f} deg (SE {se0:.2f}) at the same "
+                "point (every factor at its middle level): the three sources disagree by up "
+                f"to {np.ptp([centre.mean(), at_c[0], pb.intercept]):.1f} deg for one "
+                "parameter set.")
         o.check(Check(o.section, "same parameter set: table11 run 3 vs the BBD centre runs [deg]",
                       None, f"{at_c[0]:.2f} vs {centre.mean():.2f} +- {sd_c:.2f}", None, txt,
                       finding=True))
@@ -578,8 +607,8 @@ def reproduce(random_state=0, margin=0.5) -> StudyReproduction:
     pb_s = _pb(o, "steel", "pb_steel_runs", "pb_steel_levels", ["x1", "x2", "x3"])
     pb_r = _pb(o, "rubber", "pb_rubber_runs", "pb_rubber_levels", ["x6"])
     T = _steepest_steel(o, pb_s)
-    k_r = _steepest_rubber(o, )
-    full, red, box = _bbd(o)
+    k_r = _steepest_rubber(o, pb_r)
+    full, red, box = _bbd(o, pb_s)
     inv = _inverse(o, full, red, box, random_state)
     val = _validation(o, margin)
     o.r.summary = {
