@@ -29,7 +29,9 @@ def _campaign(executor, tmp_path, name):
         r = Campaign(s, store, executor, preset="quick", out_dir=tmp_path / name).run()
     finally:
         executor.shutdown()
-    runs = {x.input_hash: x.responses for x in store.all_runs()}
+    # every response but the paths of the pictures (each campaign has its own folder)
+    runs = {x.input_hash: {k: v for k, v in x.responses.items() if k != "files"}
+            for x in store.all_runs()}
     return json.loads(result_json(r)), runs
 
 

@@ -17,8 +17,22 @@ import zlib
 import numpy as np
 
 
+def _tiny_png(path):
+    import struct
+
+    def chunk(kind, data):
+        c = struct.pack(">I", len(data)) + kind + data
+        return c + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    raw = b"".join(b"\x00" + bytes([200, 150, 60]) * 8 for _ in range(8))
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 8, 8, 8, 2, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    with open(path, "wb") as fh:
+        fh.write(png)
+
+
 def standin_repose(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulus=None,
-                   progress=None, delay=0.0, noise=0.3, **_):
+                   progress=None, out_dir=None, delay=0.0, noise=0.3, **_):
     p = pairs or {}
     wp = f"wheat-{plate}"
     ww = "wheat-wheat"
@@ -41,7 +55,12 @@ def standin_repose(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulu
             progress({"t": 0.5 * (i + 1), "t_end": 2.0})
         if delay:
             time.sleep(delay / steps)
+    files = {}
+    if out_dir:
+        files["pile_png"] = os.path.join(out_dir, "pile.png")
+        _tiny_png(files["pile_png"])
     return {
+        "files": files,
         "angle_of_repose_deg": a + noise * float(rng.standard_normal()),
         "angle_sd_deg": 0.5,
         "n_grains": n_grains,

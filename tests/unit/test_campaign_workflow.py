@@ -126,6 +126,7 @@ def test_report_and_exports_are_written_and_parseable(tmp_path):
     ex = write_exports(r, tmp_path / "out")
     h = rep["html"].read_text()
     assert "QUICK PRESET" in h and "reused" in h
+    assert 'alt="pile"' in h  # the validation run's picture of its pile
     assert len(re.findall(r'src="data:image/png;base64,', h)) >= 5  # pareto x2, paths x2, ...
     md = rep["markdown"].read_text()
     assert "QUICK PRESET" in md and "## Decisions" in md and "figures/contours.png" in md
