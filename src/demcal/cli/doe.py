@@ -205,6 +205,10 @@ def main(argv: list[str]) -> int:
         print(_dumps(out))
         return 0
     print(rs.terms_.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print()
+    print(rs.anova_table().to_string(index=False, float_format=lambda v: f"{v:.4g}",
+                                     na_rep=""))
+    print()
     f = lambda v: "n/a" if v is None else f"{v:.4g}"
     print(f"model F = {f(out['F'])}, p = {f(out['p'])}, df_resid = {f(out['df_resid'])}, "
           f"MS_resid = {f(out['ms_resid'])}")

@@ -44,5 +44,6 @@ def main(argv: list[str]) -> int:
         for c in res.disagreements:
             print(f"  - {c.section}: {c.quantity}: published {c.published}, "
                   f"recomputed {c.recomputed}")
+        print(f"{len(res.findings)} other findings (see the report)")
     print(f"wrote {paths['markdown']} and {paths['html']} in {wall:.1f} s", file=sys.stderr)
     return 0
