@@ -63,8 +63,8 @@ def write_calibrated_json(result: dict, path: Path) -> Path:
 def summary(result: dict) -> dict:
     """The final parameter table and the validation result (what ``--json`` prints)."""
     val = {
-        plate: {k: v[k] for k in ("sample", "ref_mean", "ref_sd", "ref_n", "alpha",
-                                  "one_sample", "welch", "tost", "verdict")}
+        plate: {k: v.get(k) for k in ("sample", "ref_mean", "ref_sd", "ref_n", "alpha",
+                                      "one_sample", "welch", "tost", "tost_welch", "verdict")}
         for plate, v in (result.get("validation") or {}).items()
     }
     return {

@@ -298,6 +298,9 @@ def build_sections(result, figdir: Path):
              _g(w["p"], ".3g")],
             *([[f"TOST +/- {t['margin']:g}", f"{t['t_lower']:.3f} / {t['t_upper']:.3f}",
                 _g(t["df"], ".3g"), _g(t["p"], ".3g")]] if t else []),
+            *([[f"Welch TOST +/- {tw['margin']:g} (measurement uncertainty counts)",
+                f"{tw['t_lower']:.3f} / {tw['t_upper']:.3f}", _g(tw["df"], ".3g"),
+                _g(tw["p"], ".3g")]] if (tw := v.get("tost_welch")) else []),
         ])))
         S.append(("p", "Replicates: " + ", ".join(f"{x:.3f}" for x in v["sample"])
                   + ". " + v["verdict"]))
