@@ -65,3 +65,13 @@ def test_real_entry_point_subprocess():
                         "--ref-mean", "2", "--ref-sd", "1", "--ref-n", "4", "--json"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stdout == "" and "sample" in r.stderr
+
+
+def test_welch_subcommand(capsys):
+    rc, out, _ = run(capsys, "stats", "welch", "--mean1", "27.2", "--sd1", "0.37", "--n1", "3",
+                     "--mean2", "28.3", "--sd2", "0.25", "--n2", "10", "--margin", "0.5",
+                     "--json")
+    d = json.loads(out)
+    v1, v2 = 0.37**2 / 3, 0.25**2 / 10
+    assert rc == 0 and np.isclose(d["welch"]["t"], -1.1 / math.sqrt(v1 + v2))
+    assert d["tost"]["equivalent"] is False

@@ -17,6 +17,14 @@ def build_parser():
     t.add_argument("--margin", type=float, help="equivalence margin for TOST (same unit)")
     t.add_argument("--alpha", type=float, default=0.05)
     t.add_argument("--json", action="store_true")
+    w = sub.add_parser("welch", help="Welch's t-test (and TOST) from two groups' mean, SD, n")
+    for g in ("1", "2"):
+        w.add_argument(f"--mean{g}", required=True, type=float)
+        w.add_argument(f"--sd{g}", required=True, type=float)
+        w.add_argument(f"--n{g}", required=True, type=int)
+    w.add_argument("--margin", type=float, help="equivalence margin for TOST")
+    w.add_argument("--alpha", type=float, default=0.05)
+    w.add_argument("--json", action="store_true")
     return p
 
 
@@ -25,6 +33,22 @@ def main(argv: list[str]) -> int:
     from demcal.analysis.validation import compare_to_measurement
     from demcal.doe.io import parse_list
 
+    if args.action == "welch":
+        from demcal.analysis.validation import tost_welch_from_summary, welch_from_summary
+
+        a = (args.mean1, args.sd1, args.n1, args.mean2, args.sd2, args.n2)
+        res = {"welch": welch_from_summary(*a)}
+        res["tost"] = None if args.margin is None else tost_welch_from_summary(
+            *a, args.margin, args.alpha)
+        if args.json:
+            print(json.dumps(res, indent=2))
+        else:
+            w = res["welch"]
+            print(f"Welch t = {w['t']:.4g}, df = {w['df']:.4g}, p = {w['p']:.4g}")
+            if res["tost"]:
+                print(f"TOST (+-{args.margin:g}): p = {res['tost']['p']:.4g}, equivalence "
+                      f"{'shown' if res['tost']['equivalent'] else 'NOT shown'}")
+        return 0
     sample = parse_list(args.sample, "--sample", float)
     res = compare_to_measurement(sample, args.ref_mean, args.ref_sd, args.ref_n,
                                  margin=args.margin, alpha=args.alpha)
