@@ -41,9 +41,10 @@ def main(argv: list[str]) -> int:
     else:
         n_cmp = sum(c.agree is not None for c in res.checks)
         print(f"{len(res.disagreements)} disagreements in {n_cmp} compared figures and claims:")
+        g = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)
         for c in res.disagreements:
-            print(f"  - {c.section}: {c.quantity}: published {c.published}, "
-                  f"recomputed {c.recomputed}")
+            print(f"  - {c.section}: {c.quantity}: published {g(c.published)}, "
+                  f"recomputed {g(c.recomputed)}")
         print(f"{len(res.findings)} other findings (see the report)")
     print(f"wrote {paths['markdown']} and {paths['html']} in {wall:.1f} s", file=sys.stderr)
     return 0
