@@ -142,3 +142,17 @@ def test_engine_version_follows_the_engine_source():
     v = get_test("repose").engine_version()
     assert v.startswith("demcal ") and source_digest() in v
     assert source_digest(("campaign",)) != source_digest()
+
+
+def test_plan_counts_runs_without_running_any(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "demcal", "calibrate", "--plan", "--preset", "quick",
+         "--per-run", "60", "--workers", "2", "--json"],
+        capture_output=True, text=True, check=True, cwd=tmp_path,
+    )
+    import json
+
+    pl = json.loads(r.stdout)
+    assert pl["preset"] == "quick" and pl["total"] == sum(s["runs"] for s in pl["stages"])
+    assert pl["projected_s"] == pl["total"] * 60 / 2 < 1800
+    assert not (tmp_path / "demcal-out").exists()

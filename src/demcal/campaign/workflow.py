@@ -657,6 +657,26 @@ class Campaign:
         return rows
 
 
+def plan(study: Study, preset: str | None = None) -> dict:
+    """Simulations each stage will need (upper bounds where they depend on results).
+
+    The Box-Behnken count assumes 3 significant factors (12 edge points + centres).
+    """
+    s, p = apply_preset(study, preset)
+    st, R = s.stages, s.replicates
+    rows = [{"stage": f"screening {g.group}", "runs": g.runs * R} for g in st.screening]
+    rows += [{"stage": f"steepest ascent {x.group}",
+              "runs": (x.steps_back + x.steps_forward + 1 + x.max_extra_steps) * R}
+             for x in st.steepest_ascent]
+    if st.box_behnken is not None:
+        rows.append({"stage": f"box-behnken {st.box_behnken.group} (3 factors)",
+                     "runs": (12 + st.box_behnken.center_points) * R})
+    rows.append({"stage": "validation",
+                 "runs": st.validation.replicates * len(st.validation.plates)})
+    return {"study": s.name, "preset": p.name, "n_grains": s.virtual_test.n_grains,
+            "replicates": R, "stages": rows, "total": sum(r["runs"] for r in rows)}
+
+
 def _pictures(resp: dict) -> list[str]:
     """PNG paths a test's result names (``files.pile_png`` from run_repose, or top level)."""
     found = []
@@ -688,4 +708,4 @@ def result_json(result: dict) -> str:
     return json.dumps(_jsonable({k: v for k, v in result.items()}), indent=1)
 
 
-__all__ = ["Campaign", "CampaignIncomplete", "RunSpec", "canonical", "result_json"]
+__all__ = ["Campaign", "CampaignIncomplete", "RunSpec", "canonical", "plan", "result_json"]

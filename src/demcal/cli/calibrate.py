@@ -40,7 +40,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--progress-every", type=float, default=10.0, metavar="S",
                    help="seconds between progress lines while runs are in flight")
+    p.add_argument("--plan", action="store_true", help="print the simulations each stage "
+                   "needs and the projected wall time, and run nothing")
+    p.add_argument("--per-run", type=float, metavar="S", help="with --plan: wall seconds "
+                   "of one simulation (default: the mean of the store's finished runs)")
     return p
+
+
+def _plan(study, args) -> int:
+    from demcal.campaign.executors import default_workers
+    from demcal.campaign.workflow import plan
+
+    pl = plan(study, args.preset)
+    workers = args.workers or default_workers()
+    per = args.per_run
+    if per is None and args.store and Path(args.store).exists():
+        from demcal.campaign.store import Store
+
+        walls = Store(args.store).done_wall_times()
+        per = sum(walls) / len(walls) if walls else None
+    pl["workers"] = workers
+    pl["per_run_s"] = per
+    pl["projected_s"] = None if per is None else pl["total"] * per / workers
+    if args.json:
+        print(json.dumps(pl, indent=1))
+        return 0
+    print(f"study {pl['study']}, preset {pl['preset']}: {pl['n_grains']} grains, "
+          f"{pl['replicates']} replicate(s) per design point")
+    for r in pl["stages"]:
+        print(f"  {r['stage']:<40} {r['runs']:>5} runs (at most)")
+    print(f"  {'total':<40} {pl['total']:>5} runs")
+    if per is not None:
+        print(f"projected: {pl['total']} x {per:.0f} s / {workers} workers = "
+              f"{pl['projected_s'] / 3600:.2f} h")
+    return 0
 
 
 def main(argv: list[str]) -> int:
@@ -50,6 +83,8 @@ def main(argv: list[str]) -> int:
     from demcal.errors import InputError
 
     study = load_study(args.study)  # validated before anything runs
+    if args.plan:
+        return _plan(study, args)
     if args.workers is not None and args.workers < 0:
         raise InputError("--workers", "must be >= 0")
     run_study, preset = apply_preset(study, args.preset)
