@@ -1,4 +1,4 @@
-"""``demcal doe``: build designs (pb, bbd, ccd, path) and analyse runs (analyze, screen)."""
+"""``demcal doe``: designs (pb, bbd, ccd, path), path steps (select), analyses (analyze, screen)."""
 
 from __future__ import annotations
 
