@@ -152,3 +152,14 @@ def test_report_and_exports_are_written_and_parseable(tmp_path):
     assert m[0][1] == pytest.approx(r["calibrated"][1]["static_friction"], rel=1e-3)
     edem = list(csv.DictReader(ex["edem_interactions"].open()))
     assert len(edem) == 3 and "coefficient_of_rolling_friction" in edem[0]
+
+
+def test_unreachable_target_is_flagged_not_extrapolated(tmp_path):
+    s = standin_study()
+    s = replace(s, target=replace(s.target, mean=45.0))
+    _, r = run(s, Store(":memory:"), tmp_path)
+    inv = r["inverse_solve"]
+    assert inv["extrapolated"] is True
+    assert all(-1 - 1e-9 <= c <= 1 + 1e-9 for c in inv["chosen_coded"])  # inside the box
+    d = [d for d in r["decisions"] if d["stage"] == "inverse solve"][0]
+    assert "not reachable" in d["why"] and d["numbers"]["extrapolated"] is True

@@ -563,20 +563,21 @@ class Campaign:
                             n_random=inv_cfg.n_random, random_state=st.seeds.inverse_solve)
         label = "inverse solve"
         choice = inv_cfg.choice
-        if choice == "nearest" and inv.nearest_ is not None:
-            x = np.asarray(inv.nearest_)
-            why = "the solution of surface = target nearest the bench values (coded distance)"
-        elif inv.mean_random_ is not None:
-            x = np.asarray(inv.mean_random_)
-            why = (f"the mean of {len(inv.random_)} random solutions (the study's method)"
-                   if choice == "mean_random" else "no nearest solution; mean of random ones")
-        else:
+        if inv.extrapolated_ or (inv.nearest_ is None and inv.mean_random_ is None):
             grid = np.random.default_rng(st.seeds.inverse_solve).uniform(
                 -1, 1, (20000, len(lo)))
             x = grid[np.argmin(np.abs(surface.predict(grid) - st.target.mean))]
             why = (f"the target is not reachable inside the design box (reachable "
-                   f"{inv.reachable_range_[0]:.3f} to {inv.reachable_range_[1]:.3f}); the point "
-                   "of the box whose prediction is nearest the target is used")
+                   f"{inv.reachable_range_[0]:.3f} to {inv.reachable_range_[1]:.3f}); rather "
+                   "than extrapolate the surface, the point of the box whose prediction is "
+                   "nearest the target is used")
+        elif choice == "nearest" and inv.nearest_ is not None:
+            x = np.asarray(inv.nearest_)
+            why = "the solution of surface = target nearest the bench values (coded distance)"
+        else:
+            x = np.asarray(inv.mean_random_)
+            why = (f"the mean of {len(inv.random_)} random solutions (the study's method)"
+                   if choice == "mean_random" else "no nearest solution; mean of random ones")
         nat = to_natural(x, lo, hi)
         vals = {}
         for key, v in zip(bbd["keys"], np.atleast_1d(nat), strict=True):
@@ -590,9 +591,10 @@ class Campaign:
         pred = float(surface.predict(np.atleast_2d(x))[0])
         self.decide(
             label, ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()),
-            why + (" -- EXTRAPOLATED: outside the design box, not to be trusted"
-                   if inv.extrapolated_ else ""),
+            why,
             predicted=pred, coded=x.tolist(), extrapolated=bool(inv.extrapolated_),
+            extrapolated_solution=None if not inv.extrapolated_ or inv.nearest_ is None
+            else np.asarray(inv.nearest_).tolist(),
             reachable_range=list(inv.reachable_range_),
         )
         d = inv.to_dict()
