@@ -60,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     except DemcalError as exc:
         print(f"demcal {argv[0]}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and closed early: not an error
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"demcal {argv[0]}: interrupted", file=sys.stderr)
         return 130
