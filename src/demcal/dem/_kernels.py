@@ -1,0 +1,958 @@
+"""Compiled loops of the engine (private). Outputs are the last arguments.
+
+Tiers: the laws of ``_laws.py`` are inlined into one generic loop per contact geometry
+(sphere-sphere, sphere-wall primitive); ``run_chunk_kernel`` runs many time steps in
+one compiled call so that Python costs nothing per step. Nothing here raises for
+capacity: a full neighbour buffer makes the chunk stop *before* the step it could not
+prepare, with status ``STATUS_OVERFLOW`` and the size it needs in ``info``; Python
+grows the buffers and calls again (the state is consistent at every step boundary).
+
+Data layout (struct of arrays, float64 SI units, bodies contiguous in sphere order):
+
+- bodies (nb): ``pos, vel (nb, 3)``, ``quat (nb, 4)`` (w, x, y, z), body -> world;
+  ``angmom (nb, 3)`` world-frame angular momentum about the centre of mass;
+  ``omega (nb, 3)``; ``mass (nb)``; ``inertia (nb, 3)`` principal moments; ``first,
+  count (nb)`` sphere ranges; ``fixed (nb)`` int8 (1 = not integrated).
+- spheres (ns): ``body, material``; ``local (ns, 3)`` centre in the principal body frame;
+  ``radius``; derived ``pos, vel, arm = pos - body pos (ns, 3)``; ``ref (ns, 3)`` centre
+  at the last neighbour build.
+- neighbour list (half list, each pair once, j > i in row i): ``row (ns + 1)``,
+  ``nbr (cap)`` int32, ``hist (cap, 6)`` tangential spring [m] and rolling angle [rad]
+  per slot; ``touch (cap)`` uint8, 1 while the slot is in contact. Wall list likewise
+  (``wrow, wnbr, whist, wtouch``) with wall primitive indices.
+
+Time integration (per step, leapfrog/velocity-Verlet equivalent):
+forces from x_n, v_{n-1/2}; v_{n+1/2} = v_{n-1/2} + dt F/m; x_{n+1} = x_n + dt v_{n+1/2};
+world angular momentum L += dt T, then the free rotation of the rigid body over dt by the
+symplectic splitting of Dullweber, Leimkuhler & McLachlan (J. Chem. Phys. 107 (1997)
+5840): body-frame rotations about the principal axes x(dt/2) y(dt/2) z(dt) y(dt/2)
+x(dt/2), each exact; spherical tops (I1 = I2 = I3) rotate exactly about omega.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from demcal.dem import _geometry as geo
+from demcal.dem._laws import (
+    epsd_rolling_law,
+    hertz_mindlin_law,
+    rvd_rolling_law,
+    standard_rolling_law,
+)
+from demcal.dem.walls import advance_wall_poses, wall_point_velocity
+
+ROLL_NONE = 0
+ROLL_STANDARD = 1
+ROLL_RVD = 2
+ROLL_EPSD = 3
+
+STATUS_OK = 0
+STATUS_OVERFLOW = 1  # info = slots needed (pairs)
+STATUS_WALL_OVERFLOW = 2  # info = slots needed (walls)
+STATUS_OVERLAP = 3  # info = -1; fp_out[0] = ratio
+STATUS_LEFT = 4  # info = body index
+STATUS_STOP_TIME = 5
+
+# float params (pf)
+PF_DT, PF_SKIN, PF_GX, PF_GY, PF_GZ, PF_ETA_R, PF_MAX_OVERLAP = 0, 1, 2, 3, 4, 5, 6
+PF_LO = 7  # 7, 8, 9
+PF_HI = 10  # 10, 11, 12
+PF_T = 13
+PF_WALL_DISP = 14  # accumulated wall displacement bound since the last build [m]
+PF_RMAX = 15
+N_PF = 16
+# int params (pi)
+PI_ROLL, PI_CLIP, PI_FORCE_REBUILD, PI_NOLD, PI_NCHUNK, PI_NREBUILD = 0, 1, 2, 3, 4, 5
+PI_NSTEP = 6
+N_PI = 8
+# chunk statistics (nchunk, 4): max overlap ratio, pair contacts, wall contacts, spare
+N_STAT = 4
+
+
+# --- kinematics ----------------------------------------------------------------------
+
+
+@njit(inline="always", cache=True)
+def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    )
+
+
+@njit(parallel=True, cache=True)
+def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
+    """Sphere centres and velocities of rigid bodies; omega = R I^-1 R^T L.
+
+    x_s = X + R(q) l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
+    """
+    nb = b_pos.shape[0]
+    for b in prange(nb):
+        q = b_quat[b]
+        lx, ly, lz = geo.quat_rotate_inv(q, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
+        wx, wy, wz = geo.quat_rotate(
+            q, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2]
+        )
+        b_omega[b, 0] = wx
+        b_omega[b, 1] = wy
+        b_omega[b, 2] = wz
+        px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
+        vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
+        dmax = 0.0
+        for s in range(b_first[b], b_first[b] + b_count[b]):
+            ax, ay, az = geo.quat_rotate(q, s_local[s, 0], s_local[s, 1], s_local[s, 2])
+            s_arm[s, 0] = ax
+            s_arm[s, 1] = ay
+            s_arm[s, 2] = az
+            x = px + ax
+            y = py + ay
+            z = pz + az
+            s_pos[s, 0] = x
+            s_pos[s, 1] = y
+            s_pos[s, 2] = z
+            s_vel[s, 0] = vx + wy * az - wz * ay
+            s_vel[s, 1] = vy + wz * ax - wx * az
+            s_vel[s, 2] = vz + wx * ay - wy * ax
+            dx = x - s_ref[s, 0]
+            dy = y - s_ref[s, 1]
+            dz = z - s_ref[s, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > dmax:
+                dmax = d2
+        b_disp2[b] = dmax
+
+
+# --- neighbour lists -----------------------------------------------------------------
+
+
+@njit(cache=True)
+def cell_sort_kernel(s_pos, cell_size, max_cells):
+    """Counting sort of spheres into a cubic grid over their bounding box.
+
+    Returns (cell_start (nc + 1), cell_sphere (ns), cell_of (ns), lo (3), dims (3), h).
+    The cell edge h >= cell_size grows if the grid would exceed max_cells.
+    """
+    ns = s_pos.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = np.inf
+        hi[k] = -np.inf
+    for i in range(ns):
+        for k in range(3):
+            v = s_pos[i, k]
+            if v < lo[k]:
+                lo[k] = v
+            if v > hi[k]:
+                hi[k] = v
+    h = cell_size
+    dims = np.empty(3, np.int64)
+    while True:
+        nc = 1
+        for k in range(3):
+            dims[k] = int((hi[k] - lo[k]) / h) + 1 if ns > 0 else 1
+            nc *= dims[k]
+        if nc <= max_cells:
+            break
+        h *= 1.26
+    cell_of = np.empty(ns, np.int64)
+    cell_start = np.zeros(nc + 1, np.int64)
+    for i in range(ns):
+        cx = min(int((s_pos[i, 0] - lo[0]) / h), dims[0] - 1)
+        cy = min(int((s_pos[i, 1] - lo[1]) / h), dims[1] - 1)
+        cz = min(int((s_pos[i, 2] - lo[2]) / h), dims[2] - 1)
+        c = (cz * dims[1] + cy) * dims[0] + cx
+        cell_of[i] = c
+        cell_start[c + 1] += 1
+    for c in range(nc):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:-1].copy()
+    cell_sphere = np.empty(ns, np.int64)
+    for i in range(ns):
+        c = cell_of[i]
+        cell_sphere[fill[c]] = i
+        fill[c] += 1
+    return cell_start, cell_sphere, cell_of, lo, dims, h
+
+
+@njit(parallel=True, cache=True)
+def pair_count_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
+                      counts):
+    """counts[i] = number of j > i of another body with |x_i - x_j| < r_i + r_j + skin."""
+    ns = s_pos.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(ns):
+        c = cell_of[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
+        ri = s_radius[i] + skin
+        bi = s_body[i]
+        n = 0
+        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                base = (z * ny + y) * nx
+                for x in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    cc = base + x
+                    for k in range(cell_start[cc], cell_start[cc + 1]):
+                        j = cell_sphere[k]
+                        if j <= i or s_body[j] == bi:
+                            continue
+                        dx = xi - s_pos[j, 0]
+                        dy = yi - s_pos[j, 1]
+                        dz = zi - s_pos[j, 2]
+                        rr = ri + s_radius[j]
+                        if dx * dx + dy * dy + dz * dz < rr * rr:
+                            n += 1
+        counts[i] = n
+
+
+@njit(inline="always", cache=True)
+def _find_history(old_row, old_nbr, old_hist, old_touch, n_old, oi, oj, hist, touch, k):
+    """Copy the history of old pair (oi, oj) into slot k (negated if stored as (oj, oi))."""
+    if oi < 0 or oj < 0:
+        return
+    if oi < n_old:
+        for m in range(old_row[oi], old_row[oi + 1]):
+            if old_nbr[m] == oj:
+                if old_touch[m]:
+                    for q in range(6):
+                        hist[k, q] = old_hist[m, q]
+                    touch[k] = 1
+                return
+    if oj < n_old:
+        for m in range(old_row[oj], old_row[oj + 1]):
+            if old_nbr[m] == oi:
+                if old_touch[m]:
+                    for q in range(6):
+                        hist[k, q] = -old_hist[m, q]
+                    touch[k] = 1
+                return
+
+
+@njit(parallel=True, cache=True)
+def pair_fill_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
+                     row, old_row, old_nbr, old_hist, old_touch, n_old, old_of_new,
+                     nbr, hist, touch):
+    """Fill the half list (rows from ``row``) and carry each pair's contact history."""
+    ns = s_pos.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(ns):
+        c = cell_of[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
+        ri = s_radius[i] + skin
+        bi = s_body[i]
+        k = row[i]
+        oi = old_of_new[i]
+        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                base = (z * ny + y) * nx
+                for x in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    cc = base + x
+                    for m in range(cell_start[cc], cell_start[cc + 1]):
+                        j = cell_sphere[m]
+                        if j <= i or s_body[j] == bi:
+                            continue
+                        dx = xi - s_pos[j, 0]
+                        dy = yi - s_pos[j, 1]
+                        dz = zi - s_pos[j, 2]
+                        rr = ri + s_radius[j]
+                        if dx * dx + dy * dy + dz * dz < rr * rr:
+                            nbr[k] = j
+                            for q in range(6):
+                                hist[k, q] = 0.0
+                            touch[k] = 0
+                            _find_history(old_row, old_nbr, old_hist, old_touch, n_old, oi,
+                                          old_of_new[j], hist, touch, k)
+                            k += 1
+
+
+@njit(inline="always", cache=True)
+def _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat, x, y, z):
+    """Closest point, normal (world) and centre distance of sphere centre x to wall w."""
+    g = w_group[w]
+    o = g_origin[g]
+    q = g_quat[g]
+    lx, ly, lz = geo.to_local(o, q, x, y, z)
+    cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point(w_kind[w], w_geom[w], lx, ly, lz)
+    cx, cy, cz = geo.to_world(o, q, cx, cy, cz)
+    nx, ny, nz = geo.rotate_to_world(q, nx, ny, nz)
+    return cx, cy, cz, nx, ny, nz, dist, feat
+
+
+@njit(parallel=True, cache=True)
+def wall_count_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
+                      counts):
+    """counts[i] = number of wall primitives within r_i + skin of sphere i."""
+    ns = s_pos.shape[0]
+    nw = w_kind.shape[0]
+    for i in prange(ns):
+        n = 0
+        lim = s_radius[i] + skin
+        for w in range(nw):
+            dist = _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat,
+                                  s_pos[i, 0], s_pos[i, 1], s_pos[i, 2])[6]
+            if dist < lim:
+                n += 1
+        counts[i] = n
+
+
+@njit(parallel=True, cache=True)
+def wall_fill_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
+                     wrow, old_row, old_nbr, old_hist, old_touch, n_old, old_of_new,
+                     wnbr, whist, wtouch):
+    """Fill the sphere-wall list and carry the history (wall indices never change)."""
+    ns = s_pos.shape[0]
+    nw = w_kind.shape[0]
+    for i in prange(ns):
+        k = wrow[i]
+        lim = s_radius[i] + skin
+        oi = old_of_new[i]
+        for w in range(nw):
+            dist = _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat,
+                                  s_pos[i, 0], s_pos[i, 1], s_pos[i, 2])[6]
+            if dist < lim:
+                wnbr[k] = w
+                for q in range(6):
+                    whist[k, q] = 0.0
+                wtouch[k] = 0
+                if 0 <= oi < n_old:
+                    for m in range(old_row[oi], old_row[oi + 1]):
+                        if old_nbr[m] == w:
+                            if old_touch[m]:
+                                for q in range(6):
+                                    whist[k, q] = old_hist[m, q]
+                                wtouch[k] = 1
+                            break
+                k += 1
+
+
+@njit(cache=True)
+def _prefix(counts, row):
+    n = counts.shape[0]
+    row[0] = 0
+    for i in range(n):
+        row[i + 1] = row[i] + counts[i]
+    return row[n]
+
+
+@njit(cache=True)
+def _balance_chunks(row, nchunk, chunk):
+    """chunk[c] = first row of chunk c, so that chunks hold about equal slot counts."""
+    ns = row.shape[0] - 1
+    total = row[ns]
+    chunk[0] = 0
+    i = 0
+    for c in range(1, nchunk):
+        target = (total * c) // nchunk
+        while i < ns and row[i] < target:
+            i += 1
+        chunk[c] = i
+    chunk[nchunk] = ns
+    for c in range(1, nchunk + 1):
+        if chunk[c] < chunk[c - 1]:
+            chunk[c] = chunk[c - 1]
+
+
+# --- forces --------------------------------------------------------------------------
+
+
+@njit(parallel=True, cache=True)
+def pair_force_kernel(chunk, row, nbr, hist, touch, s_pos, s_vel, s_arm, s_radius,
+                      s_material, s_body, b_mass, b_omega, b_imin, e_star, g_star, damp,
+                      mu_s, mu_r, dt, roll, clip, eta_r,
+                      f_buf, t_buf, r_buf, stats):
+    """Sphere-sphere contacts of the half list; chunk c adds into buffer c.
+
+    Forces on i: F = F_n n + F_t; on j: -F. Torques about each sphere centre with the
+    contact point in the middle of the overlap. Rolling torques of the constant-torque
+    models ("standard", "rvd") go to ``r_buf`` (limited by the integrator), the others
+    to ``t_buf``.
+    Chunk c touches only spheres >= chunk[c] (j > i), so only that range is zeroed.
+    """
+    nchunk = chunk.shape[0] - 1
+    ns = s_pos.shape[0]
+    for c in prange(nchunk):
+        lo = chunk[c]
+        for s in range(lo, ns):
+            for k in range(3):
+                f_buf[c, s, k] = 0.0
+                t_buf[c, s, k] = 0.0
+                r_buf[c, s, k] = 0.0
+        ovmax = 0.0
+        ncontact = 0
+        for i in range(lo, chunk[c + 1]):
+            xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
+            ri = s_radius[i]
+            mi = s_material[i]
+            bi = s_body[i]
+            wix, wiy, wiz = b_omega[bi, 0], b_omega[bi, 1], b_omega[bi, 2]
+            fix = 0.0
+            fiy = 0.0
+            fiz = 0.0
+            tix = 0.0
+            tiy = 0.0
+            tiz = 0.0
+            rix = 0.0
+            riy = 0.0
+            riz = 0.0
+            for k in range(row[i], row[i + 1]):
+                j = nbr[k]
+                dx = xi - s_pos[j, 0]
+                dy = yi - s_pos[j, 1]
+                dz = zi - s_pos[j, 2]
+                rj = s_radius[j]
+                rsum = ri + rj
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 >= rsum * rsum:
+                    if touch[k]:
+                        touch[k] = 0
+                        for q in range(6):
+                            hist[k, q] = 0.0
+                    continue
+                touch[k] = 1
+                ncontact += 1
+                dist = math.sqrt(d2)
+                inv = 1.0 / dist
+                nx = dx * inv
+                ny = dy * inv
+                nz = dz * inv
+                d = rsum - dist
+                rr = min(ri, rj)
+                if d > ovmax * rr:
+                    ovmax = d / rr
+                # arms from the sphere centres to the contact point
+                li = ri - 0.5 * d
+                lj = rj - 0.5 * d
+                aix = -nx * li
+                aiy = -ny * li
+                aiz = -nz * li
+                ajx = nx * lj
+                ajy = ny * lj
+                ajz = nz * lj
+                bj = s_body[j]
+                wjx, wjy, wjz = b_omega[bj, 0], b_omega[bj, 1], b_omega[bj, 2]
+                vx = (s_vel[i, 0] + wiy * aiz - wiz * aiy) - (s_vel[j, 0] + wjy * ajz - wjz * ajy)
+                vy = (s_vel[i, 1] + wiz * aix - wix * aiz) - (s_vel[j, 1] + wjz * ajx - wjx * ajz)
+                vz = (s_vel[i, 2] + wix * aiy - wiy * aix) - (s_vel[j, 2] + wjx * ajy - wjy * ajx)
+                mj = s_material[j]
+                m_i = b_mass[bi]
+                m_j = b_mass[bj]
+                m_eff = m_i * m_j / (m_i + m_j)
+                r_eff = ri * rj / rsum
+                fn, ftx, fty, ftz, sx, sy, sz, s_n = hertz_mindlin_law(
+                    d, nx, ny, nz, vx, vy, vz, hist[k, 0], hist[k, 1], hist[k, 2],
+                    r_eff, m_eff, e_star[mi, mj], g_star[mi, mj], damp[mi, mj], mu_s[mi, mj],
+                    dt, clip,
+                )
+                hist[k, 0] = sx
+                hist[k, 1] = sy
+                hist[k, 2] = sz
+                fx = fn * nx + ftx
+                fy = fn * ny + fty
+                fz = fn * nz + ftz
+                fix += fx
+                fiy += fy
+                fiz += fz
+                tix += aiy * fz - aiz * fy
+                tiy += aiz * fx - aix * fz
+                tiz += aix * fy - aiy * fx
+                f_buf[c, j, 0] -= fx
+                f_buf[c, j, 1] -= fy
+                f_buf[c, j, 2] -= fz
+                tjx = -(ajy * fz - ajz * fy)
+                tjy = -(ajz * fx - ajx * fz)
+                tjz = -(ajx * fy - ajy * fx)
+                if roll != ROLL_NONE:
+                    mr = mu_r[mi, mj]
+                    if roll == ROLL_STANDARD:
+                        # arm from the contact point to each body's centre of mass
+                        ex = s_arm[i, 0] + aix
+                        ey = s_arm[i, 1] + aiy
+                        ez = s_arm[i, 2] + aiz
+                        arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
+                        ex = s_arm[j, 0] + ajx
+                        ey = s_arm[j, 1] + ajy
+                        ez = s_arm[j, 2] + ajz
+                        arm_j = math.sqrt(ex * ex + ey * ey + ez * ez)
+                        ux, uy, uz = standard_rolling_law(fn, mr, arm_i, wix, wiy, wiz)
+                        rix += ux
+                        riy += uy
+                        riz += uz
+                        ux, uy, uz = standard_rolling_law(fn, mr, arm_j, wjx, wjy, wjz)
+                        r_buf[c, j, 0] += ux
+                        r_buf[c, j, 1] += uy
+                        r_buf[c, j, 2] += uz
+                    else:
+                        ii = b_imin[bi] + m_i * li * li
+                        ij = b_imin[bj] + m_j * lj * lj
+                        i_eff = ii * ij / (ii + ij)
+                        if roll == ROLL_RVD:
+                            ux, uy, uz = rvd_rolling_law(fn, mr, r_eff, nx, ny, nz, wix - wjx,
+                                                         wiy - wjy, wiz - wjz, i_eff, dt)
+                            # a resistance, limited by the integrator like "standard"
+                            rix += ux
+                            riy += uy
+                            riz += uz
+                            r_buf[c, j, 0] -= ux
+                            r_buf[c, j, 1] -= uy
+                            r_buf[c, j, 2] -= uz
+                            ux = 0.0
+                            uy = 0.0
+                            uz = 0.0
+                        else:
+                            ux, uy, uz, ax, ay, az = epsd_rolling_law(
+                                fn, s_n, mr, r_eff, nx, ny, nz, wix - wjx, wiy - wjy,
+                                wiz - wjz, hist[k, 3], hist[k, 4], hist[k, 5], i_eff, eta_r, dt)
+                            hist[k, 3] = ax
+                            hist[k, 4] = ay
+                            hist[k, 5] = az
+                        tix += ux
+                        tiy += uy
+                        tiz += uz
+                        tjx -= ux
+                        tjy -= uy
+                        tjz -= uz
+                t_buf[c, j, 0] += tjx
+                t_buf[c, j, 1] += tjy
+                t_buf[c, j, 2] += tjz
+            f_buf[c, i, 0] += fix
+            f_buf[c, i, 1] += fiy
+            f_buf[c, i, 2] += fiz
+            t_buf[c, i, 0] += tix
+            t_buf[c, i, 1] += tiy
+            t_buf[c, i, 2] += tiz
+            r_buf[c, i, 0] += rix
+            r_buf[c, i, 1] += riy
+            r_buf[c, i, 2] += riz
+        stats[c, 0] = ovmax
+        stats[c, 1] = ncontact
+
+
+@njit(parallel=True, cache=True)
+def wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_radius,
+                      s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
+                      w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
+                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
+                      wf, wt, wr, stats):
+    """Sphere-wall contacts: R* = R_i, m* = body mass; walls have prescribed motion.
+
+    Writes (not adds) the wall force, torque and standard rolling torque of every sphere.
+    """
+    nchunk = chunk.shape[0] - 1
+    for c in prange(nchunk):
+        ovmax = 0.0
+        ncontact = 0
+        for i in range(chunk[c], chunk[c + 1]):
+            fix = 0.0
+            fiy = 0.0
+            fiz = 0.0
+            tix = 0.0
+            tiy = 0.0
+            tiz = 0.0
+            rix = 0.0
+            riy = 0.0
+            riz = 0.0
+            xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
+            ri = s_radius[i]
+            mi = s_material[i]
+            bi = s_body[i]
+            wix, wiy, wiz = b_omega[bi, 0], b_omega[bi, 1], b_omega[bi, 2]
+            for k in range(wrow[i], wrow[i + 1]):
+                w = wnbr[k]
+                cx, cy, cz, nx, ny, nz, dist, feat = _wall_distance(
+                    w, w_kind, w_geom, w_group, g_origin, g_quat, xi, yi, zi)
+                d = ri - dist
+                if d <= 0.0:
+                    if wtouch[k]:
+                        wtouch[k] = 0
+                        for q in range(6):
+                            whist[k, q] = 0.0
+                    continue
+                wtouch[k] = 1
+                ncontact += 1
+                if d > ovmax * ri:
+                    ovmax = d / ri
+                li = ri - 0.5 * d
+                aix = -nx * li
+                aiy = -ny * li
+                aiz = -nz * li
+                g = w_group[w]
+                pvx, pvy, pvz = wall_point_velocity(g, xi + aix, yi + aiy, zi + aiz, g_vel,
+                                                    g_pivot, g_omega)
+                vx = s_vel[i, 0] + wiy * aiz - wiz * aiy - pvx
+                vy = s_vel[i, 1] + wiz * aix - wix * aiz - pvy
+                vz = s_vel[i, 2] + wix * aiy - wiy * aix - pvz
+                mj = w_material[w]
+                m_eff = b_mass[bi]
+                fn, ftx, fty, ftz, sx, sy, sz, s_n = hertz_mindlin_law(
+                    d, nx, ny, nz, vx, vy, vz, whist[k, 0], whist[k, 1], whist[k, 2],
+                    ri, m_eff, e_star[mi, mj], g_star[mi, mj], damp[mi, mj], mu_s[mi, mj],
+                    dt, clip,
+                )
+                whist[k, 0] = sx
+                whist[k, 1] = sy
+                whist[k, 2] = sz
+                fx = fn * nx + ftx
+                fy = fn * ny + fty
+                fz = fn * nz + ftz
+                fix += fx
+                fiy += fy
+                fiz += fz
+                tix += aiy * fz - aiz * fy
+                tiy += aiz * fx - aix * fz
+                tiz += aix * fy - aiy * fx
+                if roll != ROLL_NONE:
+                    mr = mu_r[mi, mj]
+                    if roll == ROLL_STANDARD:
+                        ex = s_arm[i, 0] + aix
+                        ey = s_arm[i, 1] + aiy
+                        ez = s_arm[i, 2] + aiz
+                        arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
+                        ux, uy, uz = standard_rolling_law(fn, mr, arm_i, wix, wiy, wiz)
+                        rix += ux
+                        riy += uy
+                        riz += uz
+                    else:
+                        gwx, gwy, gwz = g_omega[g, 0], g_omega[g, 1], g_omega[g, 2]
+                        i_eff = b_imin[bi] + m_eff * li * li
+                        if roll == ROLL_RVD:
+                            ux, uy, uz = rvd_rolling_law(fn, mr, ri, nx, ny, nz, wix - gwx,
+                                                         wiy - gwy, wiz - gwz, i_eff, dt)
+                            rix += ux
+                            riy += uy
+                            riz += uz
+                            ux = 0.0
+                            uy = 0.0
+                            uz = 0.0
+                        else:
+                            ux, uy, uz, ax, ay, az = epsd_rolling_law(
+                                fn, s_n, mr, ri, nx, ny, nz, wix - gwx, wiy - gwy, wiz - gwz,
+                                whist[k, 3], whist[k, 4], whist[k, 5], i_eff, eta_r, dt)
+                            whist[k, 3] = ax
+                            whist[k, 4] = ay
+                            whist[k, 5] = az
+                        tix += ux
+                        tiy += uy
+                        tiz += uz
+            wf[i, 0] = fix
+            wf[i, 1] = fiy
+            wf[i, 2] = fiz
+            wt[i, 0] = tix
+            wt[i, 1] = tiy
+            wt[i, 2] = tiz
+            wr[i, 0] = rix
+            wr[i, 1] = riy
+            wr[i, 2] = riz
+        stats[c, 3] = ovmax
+        stats[c, 2] = ncontact
+
+
+# --- integration ---------------------------------------------------------------------
+
+
+@njit(inline="always", cache=True)
+def _rotate_body_axis(axis, theta, q0, q1, q2, q3, p0, p1, p2):
+    """Exact free rotation about principal axis ``axis`` by theta: q <- q (x) r, pi <- R^T pi."""
+    c = math.cos(theta)
+    s = math.sin(theta)
+    ch = math.cos(0.5 * theta)
+    sh = math.sin(0.5 * theta)
+    if axis == 0:
+        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, sh, 0.0, 0.0)
+        p1, p2 = c * p1 + s * p2, -s * p1 + c * p2
+    elif axis == 1:
+        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, 0.0, sh, 0.0)
+        p2, p0 = c * p2 + s * p0, -s * p2 + c * p0
+    else:
+        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, 0.0, 0.0, sh)
+        p0, p1 = c * p0 + s * p1, -s * p0 + c * p1
+    return q0, q1, q2, q3, p0, p1, p2
+
+
+@njit(parallel=True, cache=True)
+def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_count,
+                     b_mass, b_inertia, b_fixed, b_omega, dt, gx, gy, gz, lo, hi,
+                     b_pos, b_vel, b_quat, b_angmom, b_force, b_torque):
+    """Gather sphere forces to bodies and advance them one step; returns #bodies outside.
+
+    The constant-torque rolling resistances ("standard", "rvd") T_r act as a
+    resistance: the impulse dt T_r is scaled by lambda in [0, 1] so that it brings the
+    component of omega along u = -T_r/|T_r| at most to zero, never beyond, after the
+    other torques acted (no reversal, so no chatter or creep at rest; like a Coulomb
+    stick state). The pair's third law holds except in the step where a rotation stops.
+    """
+    nb = b_pos.shape[0]
+    nchunk = chunk.shape[0] - 1
+    nout = 0
+    for b in prange(nb):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        rx = 0.0
+        ry = 0.0
+        rz = 0.0
+        for s in range(b_first[b], b_first[b] + b_count[b]):
+            sfx = wf[s, 0]
+            sfy = wf[s, 1]
+            sfz = wf[s, 2]
+            stx = wt[s, 0]
+            sty = wt[s, 1]
+            stz = wt[s, 2]
+            rx += wr[s, 0]
+            ry += wr[s, 1]
+            rz += wr[s, 2]
+            for c in range(nchunk):
+                if chunk[c] > s:
+                    break
+                sfx += f_buf[c, s, 0]
+                sfy += f_buf[c, s, 1]
+                sfz += f_buf[c, s, 2]
+                stx += t_buf[c, s, 0]
+                sty += t_buf[c, s, 1]
+                stz += t_buf[c, s, 2]
+                rx += r_buf[c, s, 0]
+                ry += r_buf[c, s, 1]
+                rz += r_buf[c, s, 2]
+            ax, ay, az = s_arm[s, 0], s_arm[s, 1], s_arm[s, 2]
+            fx += sfx
+            fy += sfy
+            fz += sfz
+            tx += stx + ay * sfz - az * sfy
+            ty += sty + az * sfx - ax * sfz
+            tz += stz + ax * sfy - ay * sfx
+        b_force[b, 0] = fx
+        b_force[b, 1] = fy
+        b_force[b, 2] = fz
+        b_torque[b, 0] = tx + rx
+        b_torque[b, 1] = ty + ry
+        b_torque[b, 2] = tz + rz
+        if b_fixed[b]:
+            continue
+        m = b_mass[b]
+        vx = b_vel[b, 0] + dt * (fx / m + gx)
+        vy = b_vel[b, 1] + dt * (fy / m + gy)
+        vz = b_vel[b, 2] + dt * (fz / m + gz)
+        b_vel[b, 0] = vx
+        b_vel[b, 1] = vy
+        b_vel[b, 2] = vz
+        px = b_pos[b, 0] + dt * vx
+        py = b_pos[b, 1] + dt * vy
+        pz = b_pos[b, 2] + dt * vz
+        b_pos[b, 0] = px
+        b_pos[b, 1] = py
+        b_pos[b, 2] = pz
+        if not (lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1] and lo[2] <= pz <= hi[2]):
+            nout += 1  # also catches NaN
+        q0, q1, q2, q3 = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
+        qq = (q0, q1, q2, q3)
+        i0, i1, i2 = b_inertia[b, 0], b_inertia[b, 1], b_inertia[b, 2]
+        # body frame: angular momentum after the other torques
+        p0, p1, p2 = geo.quat_rotate_inv(qq, b_angmom[b, 0] + dt * tx, b_angmom[b, 1] + dt * ty,
+                                         b_angmom[b, 2] + dt * tz)
+        rn = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if rn > 0.0:
+            # u: the direction the resistance opposes (-T_r / |T_r|; = omega/|omega| for
+            # "standard")
+            u0, u1, u2 = geo.quat_rotate_inv(qq, -rx / rn, -ry / rn, -rz / rn)
+            j0, j1, j2 = geo.quat_rotate_inv(qq, dt * rx, dt * ry, dt * rz)
+            a = u0 * p0 / i0 + u1 * p1 / i1 + u2 * p2 / i2
+            bb = u0 * j0 / i0 + u1 * j1 / i1 + u2 * j2 / i2
+            lam = 1.0
+            if a <= 0.0:
+                lam = 0.0
+            elif bb < 0.0 and a + bb < 0.0:
+                lam = -a / bb
+            p0 += lam * j0
+            p1 += lam * j1
+            p2 += lam * j2
+        if i0 == i1 and i1 == i2:
+            # spherical top: exact rotation about the constant omega
+            wx, wy, wz = geo.quat_rotate(qq, p0 / i0, p1 / i0, p2 / i0)
+            wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if wn > 0.0:
+                h = 0.5 * wn * dt
+                sh = math.sin(h) / wn
+                q0, q1, q2, q3 = _quat_mul(math.cos(h), wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
+        else:
+            h = 0.5 * dt
+            for ax in (0, 1, 2, 1, 0):
+                if ax == 0:
+                    th = h * p0 / i0
+                elif ax == 1:
+                    th = h * p1 / i1
+                else:
+                    th = dt * p2 / i2
+                q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(ax, th, q0, q1, q2, q3,
+                                                               p0, p1, p2)
+        qn = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        q0 *= qn
+        q1 *= qn
+        q2 *= qn
+        q3 *= qn
+        b_quat[b, 0] = q0
+        b_quat[b, 1] = q1
+        b_quat[b, 2] = q2
+        b_quat[b, 3] = q3
+        lx, ly, lz = geo.quat_rotate((q0, q1, q2, q3), p0, p1, p2)
+        b_angmom[b, 0] = lx
+        b_angmom[b, 1] = ly
+        b_angmom[b, 2] = lz
+    return nout
+
+
+# --- the chunk runner ----------------------------------------------------------------
+
+
+@njit(cache=True)
+def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
+                   g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
+                   wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk,
+                   counts):
+    """Rebuild both neighbour lists; returns (status, needed). Lists untouched on overflow."""
+    ns = s_pos.shape[0]
+    skin = pf[PF_SKIN]
+    cell_start, cell_sphere, cell_of, lo, dims, h = cell_sort_kernel(
+        s_pos, 2.0 * pf[PF_RMAX] + skin, max(8 * ns, 4096))
+    pair_count_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
+                      counts)
+    total = 0
+    for i in range(ns):
+        total += counts[i]
+    if total > nbr.shape[0]:
+        return STATUS_OVERFLOW, total
+    wall_counts = np.empty(ns, np.int64)
+    wall_count_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
+                      wall_counts)
+    wtotal = 0
+    for i in range(ns):
+        wtotal += wall_counts[i]
+    if wtotal > wnbr.shape[0]:
+        return STATUS_WALL_OVERFLOW, wtotal
+    n_old = pi[PI_NOLD]
+    if pi[PI_FORCE_REBUILD] != 2:
+        # 2 = Python already put the previous list in the o_* buffers (after a remap)
+        n_old = ns
+        nslot = row[ns]
+        for i in range(ns + 1):
+            o_row[i] = row[i]
+            ow_row[i] = wrow[i]
+        o_nbr[:nslot] = nbr[:nslot]
+        o_hist[:nslot] = hist[:nslot]
+        o_touch[:nslot] = touch[:nslot]
+        nw_slot = wrow[ns]
+        ow_nbr[:nw_slot] = wnbr[:nw_slot]
+        ow_hist[:nw_slot] = whist[:nw_slot]
+        ow_touch[:nw_slot] = wtouch[:nw_slot]
+    _prefix(counts, row)
+    pair_fill_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
+                     row, o_row, o_nbr, o_hist, o_touch, n_old, old_of_new, nbr, hist, touch)
+    _prefix(wall_counts, wrow)
+    wall_fill_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat, wrow,
+                     ow_row, ow_nbr, ow_hist, ow_touch, n_old, old_of_new, wnbr, whist,
+                     wtouch)
+    for i in range(ns):
+        old_of_new[i] = i
+        s_ref[i, 0] = s_pos[i, 0]
+        s_ref[i, 1] = s_pos[i, 1]
+        s_ref[i, 2] = s_pos[i, 2]
+    _balance_chunks(row, chunk.shape[0] - 1, chunk)
+    pi[PI_FORCE_REBUILD] = 0
+    pi[PI_NOLD] = ns
+    pi[PI_NREBUILD] += 1
+    pf[PF_WALL_DISP] = 0.0
+    return STATUS_OK, 0
+
+
+@njit(cache=True)
+def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, lists, work):
+    """Advance up to ``n_steps`` steps (or until t >= t_stop); returns (steps, status, info).
+
+    Tuples (see module docstring): tables = (e_star, g_star, damp, mu_s, mu_r);
+    bodies = (pos, vel, quat, angmom, omega, mass, inertia, imin, first, count, fixed,
+    force, torque, disp2); spheres = (body, material, local, radius, pos, vel, arm, ref,
+    old_of_new); walls = (kind, geom, material, group, origin, quat, pivot, vel, omega,
+    motion, angle, extent); lists = (row, nbr, hist, touch, o_row, o_nbr, o_hist,
+    o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk);
+    work = (f_buf, t_buf, r_buf, wf, wt, wr, stats, counts).
+    """
+    e_star, g_star, damp, mu_s, mu_r = tables
+    (b_pos, b_vel, b_quat, b_angmom, b_omega, b_mass, b_inertia, b_imin, b_first, b_count,
+     b_fixed, b_force, b_torque, b_disp2) = bodies
+    s_body, s_material, s_local, s_radius, s_pos, s_vel, s_arm, s_ref, old_of_new = spheres
+    (w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_pivot, g_vel, g_omega,
+     g_motion, g_angle, g_extent) = walls
+    (row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch, wrow, wnbr, whist, wtouch,
+     ow_row, ow_nbr, ow_hist, ow_touch, chunk) = lists
+    f_buf, t_buf, r_buf, wf, wt, wr, stats, counts = work
+    dt = pf[PF_DT]
+    skin = pf[PF_SKIN]
+    gx, gy, gz = pf[PF_GX], pf[PF_GY], pf[PF_GZ]
+    eta_r = pf[PF_ETA_R]
+    lo = pf[PF_LO:PF_LO + 3]
+    hi = pf[PF_HI:PF_HI + 3]
+    roll = pi[PI_ROLL]
+    clip = pi[PI_CLIP] != 0
+    ng = g_origin.shape[0]
+    nb = b_pos.shape[0]
+    for step in range(n_steps):
+        if pf[PF_T] >= t_stop - 0.5 * dt:
+            return step, STATUS_STOP_TIME, 0
+        kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                          s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+        dmax2 = 0.0
+        for b in range(nb):
+            if b_disp2[b] > dmax2:
+                dmax2 = b_disp2[b]
+        if pi[PI_FORCE_REBUILD] != 0 or math.sqrt(dmax2) + pf[PF_WALL_DISP] > 0.5 * skin:
+            status, need = rebuild_kernel(
+                pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
+                g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
+                wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, counts)
+            if status != STATUS_OK:
+                return step, status, need
+        pair_force_kernel(chunk, row, nbr, hist, touch, s_pos, s_vel, s_arm, s_radius,
+                          s_material, s_body, b_mass, b_omega, b_imin, e_star, g_star, damp,
+                          mu_s, mu_r, dt, roll, clip, eta_r, f_buf, t_buf, r_buf, stats)
+        wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_radius,
+                          s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
+                          w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
+                          e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
+                          wf, wt, wr, stats)
+        ov = 0.0
+        for c in range(stats.shape[0]):
+            ov = max(ov, stats[c, 0], stats[c, 3])
+        if ov > pf[PF_MAX_OVERLAP]:
+            return step, STATUS_OVERLAP, 0
+        nout = integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first,
+                                b_count, b_mass, b_inertia, b_fixed, b_omega, dt, gx, gy, gz,
+                                lo, hi, b_pos, b_vel, b_quat, b_angmom, b_force, b_torque)
+        if ng > 0:
+            advance_wall_poses(pf[PF_T], dt, g_motion, g_origin, g_quat, g_pivot, g_vel,
+                               g_omega, g_angle)
+            wd = 0.0
+            for g in range(ng):
+                v2 = g_vel[g, 0] ** 2 + g_vel[g, 1] ** 2 + g_vel[g, 2] ** 2
+                w2 = g_omega[g, 0] ** 2 + g_omega[g, 1] ** 2 + g_omega[g, 2] ** 2
+                wd = max(wd, (math.sqrt(v2) + math.sqrt(w2) * g_extent[g]) * dt)
+            pf[PF_WALL_DISP] += wd
+        pf[PF_T] += dt
+        pi[PI_NSTEP] += 1
+        if nout > 0:
+            for b in range(nb):
+                px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
+                if not (lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1] and lo[2] <= pz <= hi[2]):
+                    return step + 1, STATUS_LEFT, b
+    return n_steps, STATUS_OK, 0

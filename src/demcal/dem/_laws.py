@@ -1,0 +1,209 @@
+"""Contact laws: pure ``@njit(inline="always")`` functions, scalars in, a tuple out.
+
+No loops over contacts, no allocation, no I/O. The generic loops of ``_kernels.py``
+inline them. SI units throughout: metres, seconds, kilograms, newtons, radians.
+
+Sign conventions of every law: ``n`` is the unit normal pointing from body j (or the
+wall) toward body i; ``v`` is the velocity of i relative to j *at the contact point*;
+returned forces act on i (j receives the opposite force); returned torques act on i.
+
+References
+----------
+- Hertz normal, Mindlin-Deresiewicz tangential stiffness, and the damping of EDEM's
+  "Hertz-Mindlin (no slip)" model: EDEM Theory Reference Guide (DEM Solutions, 2011);
+  Tsuji, Tanaka & Ishida, Powder Technol. 71 (1992) 239.
+- Rolling resistance models, named after Ai, Chen, Rotter & Ooi, Powder Technol. 206
+  (2011) 269: type A (directional constant torque, "rvd" here on the *relative*
+  rolling velocity, LIGGGHTS ``rolling_friction cdt``) and type C (elastic-plastic
+  spring-dashpot, "epsd"). EDEM's "standard" model is type A on each body's *own*
+  angular velocity with the arm from the contact point to that body's centre of mass.
+"""
+
+import math
+
+from numba import njit
+
+#: 2 sqrt(5/6), the factor of EDEM's damping terms
+DAMPING_FACTOR = 2.0 * math.sqrt(5.0 / 6.0)
+
+
+@njit(inline="always", cache=True)
+def restitution_beta(e):
+    """beta = ln e / sqrt(ln^2 e + pi^2) [-], in (-1, 0]; e in (0, 1]."""
+    le = math.log(e)
+    return le / math.sqrt(le * le + math.pi * math.pi)
+
+
+@njit(inline="always", cache=True)
+def hertz_mindlin_law(
+    d, nx, ny, nz, vx, vy, vz, sx, sy, sz,
+    r_eff, m_eff, e_star, g_star, damp, mu_s, dt, clip,
+):
+    """Hertz normal force, EDEM damping, tangential spring with Coulomb cap.
+
+    Parameters (scalars)
+    --------------------
+    d : overlap [m] (> 0 for a contact)
+    n : unit normal j -> i
+    v : relative velocity of i w.r.t. j at the contact point [m/s]
+    s : stored tangential displacement (spring state) [m]
+    r_eff : R* [m]; m_eff : m* [kg] (whole-body masses); e_star : E* [Pa];
+    g_star : G* [Pa]; damp : 2 sqrt(5/6) beta [-] (<= 0); mu_s : static friction [-];
+    dt : time step [s]; clip : if True the total normal force is clipped at zero.
+
+    Formulas
+    --------
+    F_n = 4/3 E* sqrt(R*) d^1.5 - 2 sqrt(5/6) beta sqrt(S_n m*) v_n,  S_n = 2 E* sqrt(R* d)
+    F_t = -S_t s - 2 sqrt(5/6) beta sqrt(S_t m*) v_t,                 S_t = 8 G* sqrt(R* d)
+    with |F_t| <= mu_s max(F_n, 0). Before the increment s += v_t dt the stored
+    displacement is projected into the current tangent plane and rescaled to its old
+    length (the contact frame rotates with the bodies). When the cap acts the spring is
+    reset to s = -F_t / S_t (it holds exactly the sliding force).
+
+    Returns
+    -------
+    (fn, ftx, fty, ftz, sx, sy, sz, s_n_stiff): normal force magnitude along n [N]
+    (may be negative unless ``clip``: the damping may pull at the end of a contact),
+    tangential force on i [N], new spring state [m], S_n [N/m].
+    """
+    srd = math.sqrt(r_eff * d)
+    s_n = 2.0 * e_star * srd
+    s_t = 8.0 * g_star * srd
+    vn = vx * nx + vy * ny + vz * nz
+    vtx = vx - vn * nx
+    vty = vy - vn * ny
+    vtz = vz - vn * nz
+    # EDEM: F^d = -2 sqrt(5/6) beta sqrt(S m*) v, beta <= 0 so damp <= 0
+    fn = (2.0 / 3.0) * s_n * d + damp * math.sqrt(s_n * m_eff) * vn
+    if clip and fn < 0.0:
+        fn = 0.0
+    # rotate the spring into the current tangent plane, keeping its length
+    s_old2 = sx * sx + sy * sy + sz * sz
+    if s_old2 > 0.0:
+        sdn = sx * nx + sy * ny + sz * nz
+        sx -= sdn * nx
+        sy -= sdn * ny
+        sz -= sdn * nz
+        s_new2 = sx * sx + sy * sy + sz * sz
+        if s_new2 > 0.0:
+            f = math.sqrt(s_old2 / s_new2)
+            sx *= f
+            sy *= f
+            sz *= f
+    sx += vtx * dt
+    sy += vty * dt
+    sz += vtz * dt
+    gt = damp * math.sqrt(s_t * m_eff)
+    ftx = -s_t * sx + gt * vtx
+    fty = -s_t * sy + gt * vty
+    ftz = -s_t * sz + gt * vtz
+    cap = mu_s * fn if fn > 0.0 else 0.0
+    ft2 = ftx * ftx + fty * fty + ftz * ftz
+    if ft2 > cap * cap:
+        if ft2 > 0.0:
+            f = cap / math.sqrt(ft2)
+            ftx *= f
+            fty *= f
+            ftz *= f
+        inv = 1.0 / s_t
+        sx = -ftx * inv
+        sy = -fty * inv
+        sz = -ftz * inv
+    return fn, ftx, fty, ftz, sx, sy, sz, s_n
+
+
+@njit(inline="always", cache=True)
+def standard_rolling_law(fn, mu_r, arm, wx, wy, wz):
+    """EDEM "standard" rolling friction (constant directional torque) on one body.
+
+    tau_i = -mu_r F_n R_i w_i / |w_i|   [N m]
+
+    ``arm`` = R_i, distance from the contact point to the body's centre of mass [m];
+    ``w`` the body's own angular velocity [rad/s]. Returns the torque (x, y, z). The
+    engine applies it as a *resistance*: the integrator limits it so that it can stop a
+    rotation but never reverse it (no oscillation or creep of a resting body).
+    """
+    w2 = wx * wx + wy * wy + wz * wz
+    if w2 <= 0.0 or fn <= 0.0:
+        return 0.0, 0.0, 0.0
+    f = -mu_r * fn * arm / math.sqrt(w2)
+    return f * wx, f * wy, f * wz
+
+
+@njit(inline="always", cache=True)
+def rvd_rolling_law(fn, mu_r, r_eff, nx, ny, nz, wx, wy, wz, inertia_eff, dt):
+    """Type A on the relative rolling velocity (LIGGGHTS ``cdt``), torque on i [N m].
+
+    w_r = (w_i - w_j) - ((w_i - w_j).n) n   (rolling part; twisting excluded)
+    tau_i = -mu_r R* F_n w_r / |w_r|,  tau_j = -tau_i,
+
+    limited to |tau| <= I_eff |w_r| / dt so that one step can stop but not reverse
+    the relative rolling (the known chatter of constant-torque models).
+    ``inertia_eff`` = 1 / (1/I_i + 1/I_j) [kg m^2] about the contact point.
+    """
+    wn = wx * nx + wy * ny + wz * nz
+    rx = wx - wn * nx
+    ry = wy - wn * ny
+    rz = wz - wn * nz
+    w2 = rx * rx + ry * ry + rz * rz
+    if w2 <= 0.0 or fn <= 0.0:
+        return 0.0, 0.0, 0.0
+    w = math.sqrt(w2)
+    mag = mu_r * r_eff * fn
+    lim = inertia_eff * w / dt
+    if mag > lim:
+        mag = lim
+    f = -mag / w
+    return f * rx, f * ry, f * rz
+
+
+@njit(inline="always", cache=True)
+def epsd_rolling_law(
+    fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, ax, ay, az, inertia_eff, eta_r, dt
+):
+    """Type C, elastic-plastic spring-dashpot rolling resistance (Ai et al. 2011).
+
+    a  += w_r dt                       (relative rolling angle, kept in the tangent plane)
+    M_k = -k_r a,  k_r = 2.25 mu_r^2 R*^2 S_n,   |M_k| <= M_m = mu_r R* F_n
+    M_d = -C_r w_r, C_r = 2 eta_r sqrt(I_eff k_r), only while |M_k| < M_m
+    Returns (tau_x, tau_y, tau_z, ax, ay, az): torque on i [N m], new angle [rad].
+    A spring cannot make a resting body creep: at rest the torque balances elastically.
+    """
+    wn = wx * nx + wy * ny + wz * nz
+    rx = wx - wn * nx
+    ry = wy - wn * ny
+    rz = wz - wn * nz
+    a_old2 = ax * ax + ay * ay + az * az
+    if a_old2 > 0.0:
+        adn = ax * nx + ay * ny + az * nz
+        ax -= adn * nx
+        ay -= adn * ny
+        az -= adn * nz
+        a_new2 = ax * ax + ay * ay + az * az
+        if a_new2 > 0.0:
+            f = math.sqrt(a_old2 / a_new2)
+            ax *= f
+            ay *= f
+            az *= f
+    ax += rx * dt
+    ay += ry * dt
+    az += rz * dt
+    k_r = 2.25 * mu_r * mu_r * r_eff * r_eff * s_n
+    mx = -k_r * ax
+    my = -k_r * ay
+    mz = -k_r * az
+    m_max = mu_r * r_eff * fn if fn > 0.0 else 0.0
+    m2 = mx * mx + my * my + mz * mz
+    if m2 >= m_max * m_max:
+        if m2 > 0.0:
+            f = m_max / math.sqrt(m2)
+            mx *= f
+            my *= f
+            mz *= f
+        if k_r > 0.0:
+            ax = -mx / k_r
+            ay = -my / k_r
+            az = -mz / k_r
+        return mx, my, mz, ax, ay, az
+    c_r = 2.0 * eta_r * math.sqrt(inertia_eff * k_r)
+    return mx - c_r * rx, my - c_r * ry, mz - c_r * rz, ax, ay, az

@@ -1,0 +1,449 @@
+"""Simulation: a state, a model and scheduled operations, advanced by compiled chunks.
+
+``Simulation.run`` advances the state in *chunks*: one compiled call runs thousands of
+time steps (neighbour-list rebuilds included) until the next scheduled operation, the
+end time, or an event that needs Python (a buffer to grow, a body that left the domain,
+an overlap too large). Operations (factories, writers, wall motions, user callbacks)
+run between chunks at their trigger times.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from demcal.dem.errors import SimulationError
+from demcal.dem.model import ROLLING_MODELS, Model
+from demcal.dem.state import State
+from demcal.dem.timestep import DEFAULT_FRACTION, WARN_FRACTION
+from demcal.errors import InputError, check_range
+
+_THREADING_DONE = False
+
+
+def configure_threading(threads=None):
+    """Prefer Numba's OpenMP threading layer (25-30 % faster than TBB on this workload).
+
+    Must run before the first parallel kernel executes; falls back to Numba's default
+    when the OpenMP layer cannot be loaded. ``threads`` sets the number of threads.
+    """
+    global _THREADING_DONE
+    import numba
+
+    if not _THREADING_DONE:
+        _THREADING_DONE = True
+        if os.environ.get("NUMBA_THREADING_LAYER") is None and \
+                numba.config.THREADING_LAYER == "default":
+            try:
+                from numba.np.ufunc import omppool  # noqa: F401
+
+                numba.config.THREADING_LAYER = "omp"
+            except Exception:  # pragma: no cover - depends on the installation
+                pass
+    if threads is not None:
+        n = int(threads)
+        if n < 1:
+            raise InputError("threads", f"must be >= 1, got {threads!r}")
+        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    return numba.get_num_threads()
+
+
+@dataclass
+class _Op:
+    fn: object
+    every: float | None
+    steps: int | None
+    next_t: float
+    next_step: int
+
+
+@dataclass
+class RunResult:
+    """What :meth:`Simulation.run` did: end time [s], steps, reason, wall time [s]."""
+
+    t: float
+    steps: int
+    reason: str
+    wall_s: float
+
+
+class Simulation:
+    """Run a :class:`Model`.
+
+    Parameters
+    ----------
+    model : Model from :meth:`ModelBuilder.finalize`
+    dt : float [s] or None: None = 20 % of the Rayleigh step of the smallest sphere.
+        A warning is issued above 40 % of it.
+    skin : float [m] or None: Verlet skin of the neighbour lists (None = 0.4 x smallest
+        radius). Lists are rebuilt when a sphere (plus a wall) moved more than skin/2.
+    threads : int or None: Numba threads (None = Numba's current setting).
+    max_chunk_steps : int: the longest compiled call between two Python checks.
+    """
+
+    def __init__(self, model: Model, dt=None, skin=None, threads=None, max_chunk_steps=5000):
+        from demcal.dem import _kernels as K
+
+        if not isinstance(model, Model):
+            raise InputError("model", "expected a Model from ModelBuilder.finalize()")
+        self.model = model
+        self._K = K
+        t_r = model.rayleigh_time_step()
+        self.rayleigh_time_step = t_r
+        if dt is None:
+            if not math.isfinite(t_r):
+                raise InputError("dt", "no templates to derive a time step from; give dt")
+            dt = DEFAULT_FRACTION * t_r
+        self.dt = check_range("dt", dt, 0.0, None, lo_open=True)
+        if math.isfinite(t_r) and self.dt > WARN_FRACTION * t_r:
+            warnings.warn(
+                f"dt = {self.dt:.3g} s is {100 * self.dt / t_r:.0f} % of the Rayleigh time "
+                f"step {t_r:.3g} s (above {100 * WARN_FRACTION:.0f} %); contacts may be "
+                "unstable", RuntimeWarning, stacklevel=2)
+        r_min = model.min_sphere_radius()
+        if skin is None:
+            skin = 0.4 * r_min if math.isfinite(r_min) else 1e-3
+        self.skin = check_range("skin", skin, 0.0, None, lo_open=True)
+        self.threads = configure_threading(threads)
+        self.max_chunk_steps = int(max_chunk_steps)
+        self.state = State()
+        self.state.walls = model.walls.copy()
+        self._ops: list[_Op] = []
+        self.history: list[dict] = []
+        self.stop_reason = None
+        self._nchunk = max(1, self.threads)
+        self._init_params()
+        self._init_lists()
+        if model.bodies:
+            b = model.bodies
+            self.add_bodies([x.template for x in b], [x.position for x in b],
+                            [x.quat for x in b], [x.velocity for x in b],
+                            [x.omega for x in b], fixed=[x.fixed for x in b])
+        for f in model.factories:
+            self.attach(f.insert, every=getattr(f, "interval", 0.01), at_start=True)
+
+    # --- setup --------------------------------------------------------------------------
+    def _init_params(self):
+        K = self._K
+        m = self.model
+        pf = np.zeros(K.N_PF)
+        pf[K.PF_DT] = self.dt
+        pf[K.PF_SKIN] = self.skin
+        pf[K.PF_GX:K.PF_GZ + 1] = m.gravity
+        pf[K.PF_ETA_R] = m.rolling_damping
+        pf[K.PF_MAX_OVERLAP] = m.max_overlap_ratio
+        if m.domain is None:
+            pf[K.PF_LO:K.PF_LO + 3] = -np.inf
+            pf[K.PF_HI:K.PF_HI + 3] = np.inf
+        else:
+            pf[K.PF_LO:K.PF_LO + 3] = m.domain[0]
+            pf[K.PF_HI:K.PF_HI + 3] = m.domain[1]
+        pf[K.PF_RMAX] = max((float(t.radii.max()) for t in m.templates), default=1e-3)
+        pi = np.zeros(K.N_PI, np.int64)
+        pi[K.PI_ROLL] = ROLLING_MODELS[m.rolling_model]
+        pi[K.PI_CLIP] = int(m.clip_normal_force)
+        pi[K.PI_FORCE_REBUILD] = 1
+        self._pf = pf
+        self._pi = pi
+        tb = m.tables
+        self._tables = tuple(np.ascontiguousarray(tb[k]) for k in
+                             ("e_star", "g_star", "damp", "mu_s", "mu_r"))
+
+    def _init_lists(self, cap=1024, wcap=256):
+        ns = self.state.n_spheres
+        self._row = np.zeros(ns + 1, np.int64)
+        self._wrow = np.zeros(ns + 1, np.int64)
+        self._o_row = np.zeros(ns + 1, np.int64)
+        self._ow_row = np.zeros(ns + 1, np.int64)
+        self._alloc_slots(cap, wcap)
+        self._chunk = np.zeros(self._nchunk + 1, np.int64)
+        self._old_of_new = np.arange(ns, dtype=np.int64)
+        self._alloc_work()
+
+    def _alloc_slots(self, cap, wcap, keep=False):
+        def grow(name, shape, dtype):
+            new = np.zeros(shape, dtype)
+            if keep and hasattr(self, name):
+                old = getattr(self, name)
+                new[: len(old)] = old
+            setattr(self, name, new)
+
+        for p in ("", "o_"):
+            grow(f"_{p}nbr", cap, np.int32)
+            grow(f"_{p}hist", (cap, 6), np.float64)
+            grow(f"_{p}touch", cap, np.uint8)
+        for p in ("", "o"):
+            grow(f"_{p}wnbr" if p == "" else "_ow_nbr", wcap, np.int32)
+            grow(f"_{p}whist" if p == "" else "_ow_hist", (wcap, 6), np.float64)
+            grow(f"_{p}wtouch" if p == "" else "_ow_touch", wcap, np.uint8)
+
+    def _alloc_work(self):
+        ns = self.state.n_spheres
+        nc = self._nchunk
+        self._f_buf = np.zeros((nc, ns, 3))
+        self._t_buf = np.zeros((nc, ns, 3))
+        self._r_buf = np.zeros((nc, ns, 3))
+        self._wf = np.zeros((ns, 3))
+        self._wt = np.zeros((ns, 3))
+        self._wr = np.zeros((ns, 3))
+        self._stats = np.zeros((nc, self._K.N_STAT))
+        self._counts = np.zeros(ns, np.int64)
+
+    # --- bodies -------------------------------------------------------------------------
+    def add_bodies(self, template_ids, positions, quats=None, velocities=None, omegas=None,
+                   fixed=None):
+        """Insert bodies between chunks (centres of mass [m], template-frame quats).
+
+        Existing contacts keep their history; the neighbour lists are rebuilt before
+        the next step. Returns the new body indices.
+        """
+        ids = np.asarray(template_ids, dtype=np.int64).reshape(-1)
+        n = len(ids)
+        nt = len(self.model.templates)
+        if n and (ids.min() < 0 or ids.max() >= nt):
+            raise InputError("template_ids", f"template ids must be in [0, {nt - 1}]")
+        quats = np.tile([1.0, 0, 0, 0], (n, 1)) if quats is None else quats
+        velocities = np.zeros((n, 3)) if velocities is None else velocities
+        omegas = np.zeros((n, 3)) if omegas is None else omegas
+        st = self.state
+        K = self._K
+        if self._pi[K.PI_FORCE_REBUILD] == 2:
+            # an insertion is pending: the old list is already in the o_* buffers
+            ns_old = int(self._pi[K.PI_NOLD])
+            src = (self._o_row, self._o_nbr, self._o_hist, self._o_touch,
+                   self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch)
+        else:
+            ns_old = st.n_spheres
+            src = (self._row, self._nbr, self._hist, self._touch,
+                   self._wrow, self._wnbr, self._whist, self._wtouch)
+        # the current list, in the old indexing, becomes the "old" list of the next build
+        n_slot = int(src[0][ns_old])
+        n_wslot = int(src[4][ns_old])
+        o_row, ow_row = src[0][: ns_old + 1].copy(), src[4][: ns_old + 1].copy()
+        keep_pairs = tuple(a[:n_slot].copy() for a in src[1:4])
+        keep_walls = tuple(a[:n_wslot].copy() for a in src[5:8])
+        idx = st.add_bodies(self.model.templates, ids, positions, quats, velocities, omegas,
+                            fixed)
+        ns = st.n_spheres
+        self._row = np.zeros(ns + 1, np.int64)
+        self._wrow = np.zeros(ns + 1, np.int64)
+        self._o_row = np.zeros(ns + 1, np.int64)
+        self._ow_row = np.zeros(ns + 1, np.int64)
+        self._o_row[: ns_old + 1] = o_row
+        self._ow_row[: ns_old + 1] = ow_row
+        self._o_nbr[:n_slot], self._o_hist[:n_slot], self._o_touch[:n_slot] = keep_pairs
+        self._ow_nbr[:n_wslot], self._ow_hist[:n_wslot], self._ow_touch[:n_wslot] = keep_walls
+        self._old_of_new = np.arange(ns, dtype=np.int64)
+        self._pi[K.PI_NOLD] = ns_old
+        self._pi[K.PI_FORCE_REBUILD] = 2
+        self._alloc_work()
+        self._refresh_kinematics()
+        return idx
+
+    # --- operations ---------------------------------------------------------------------
+    def attach(self, operation, every=None, steps=None, at_start=False):
+        """Run ``operation(sim)`` every ``every`` seconds or every ``steps`` steps.
+
+        With neither, it runs once per chunk. ``at_start`` also runs it at the current
+        time before the first step.
+        """
+        if every is not None:
+            every = check_range("every", every, 0.0, None, lo_open=True)
+        if steps is not None:
+            steps = int(check_range("steps", steps, 1))
+        t0 = self.t if at_start else self.t + (every or 0.0)
+        s0 = self.step_count + (0 if at_start or steps is None else steps)
+        self._ops.append(_Op(operation, every, steps, t0, s0))
+        return operation
+
+    @property
+    def t(self) -> float:
+        return float(self._pf[self._K.PF_T])
+
+    @property
+    def step_count(self) -> int:
+        return int(self._pi[self._K.PI_NSTEP])
+
+    @property
+    def n_rebuilds(self) -> int:
+        return int(self._pi[self._K.PI_NREBUILD])
+
+    def _due_ops(self, final=False):
+        eps = 0.5 * self.dt
+        for op in self._ops:
+            if op.every is None and op.steps is None:
+                op.fn(self)
+                continue
+            due = False
+            if op.every is not None and self.t >= op.next_t - eps:
+                due = True
+                while op.next_t <= self.t + eps:
+                    op.next_t += op.every
+            if op.steps is not None and self.step_count >= op.next_step:
+                due = True
+                while op.next_step <= self.step_count:
+                    op.next_step += op.steps
+            if due:
+                op.fn(self)
+
+    def _next_event(self, t_end):
+        t_next = t_end
+        s_next = self.step_count + self.max_chunk_steps
+        for op in self._ops:
+            if op.every is not None:
+                t_next = min(t_next, op.next_t)
+            if op.steps is not None:
+                s_next = min(s_next, op.next_step)
+        return t_next, s_next
+
+    # --- running ------------------------------------------------------------------------
+    def _packs(self):
+        st = self.state
+        wa = st.walls
+        K = self._K
+        ext = self._group_extent()
+        bodies = (st.body_pos, st.body_vel, st.body_quat_principal, st.body_angmom,
+                  st.body_omega, st.body_mass, st.body_inertia, st.body_imin, st.body_first,
+                  st.body_count, st.body_fixed, st.body_force, st.body_torque, st.body_disp2)
+        spheres = (st.sphere_body, st.sphere_material, st.sphere_local, st.sphere_radius,
+                   st.sphere_pos, st.sphere_vel, st.sphere_arm, st.sphere_ref,
+                   self._old_of_new)
+        walls = (wa.wall_kind, wa.wall_geom, wa.wall_material, wa.wall_group, wa.group_origin,
+                 wa.group_quat, wa.group_pivot, wa.group_vel, wa.group_omega, wa.group_motion,
+                 wa.group_angle, ext)
+        lists = (self._row, self._nbr, self._hist, self._touch, self._o_row, self._o_nbr,
+                 self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
+                 self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
+                 self._chunk)
+        work = (self._f_buf, self._t_buf, self._r_buf, self._wf, self._wt, self._wr,
+                self._stats, self._counts)
+        del K
+        return bodies, spheres, walls, lists, work
+
+    def _group_extent(self):
+        """Distance bound [m] from each group's pivot to any wall point near a sphere."""
+        wa = self.state.walls
+        ng = wa.n_groups
+        if ng == 0:
+            return np.zeros(0)
+        st = self.state
+        if st.n_spheres:
+            lo = st.sphere_pos.min(axis=0) - 0.1
+            hi = st.sphere_pos.max(axis=0) + 0.1
+        else:
+            lo = hi = np.zeros(3)
+        if self.model.domain is not None:
+            lo = np.minimum(lo, self.model.domain[0])
+            hi = np.maximum(hi, self.model.domain[1])
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        d = np.linalg.norm(corners[None, :, :] - wa.group_pivot[:, None, :], axis=2)
+        return np.ascontiguousarray(d.max(axis=1))
+
+    def _refresh_kinematics(self):
+        st = self.state
+        if st.n_bodies == 0:
+            return
+        self._K.kinematics_kernel(st.body_pos, st.body_vel, st.body_quat_principal,
+                                  st.body_angmom, st.body_inertia, st.body_first,
+                                  st.body_count, st.sphere_local, st.sphere_ref, st.sphere_pos,
+                                  st.sphere_vel, st.sphere_arm, st.body_omega, st.body_disp2)
+
+    def _run_chunk(self, n_steps, t_stop):
+        K = self._K
+        while True:
+            if self.state.n_spheres == 0:
+                # nothing to integrate: only the clock and the walls advance
+                n = max(0, min(n_steps, int(round((t_stop - self.t) / self.dt))))
+                wa = self.state.walls
+                for _ in range(n):
+                    if wa.n_groups:
+                        wa.advance(self.t, self.dt)
+                    self._pf[K.PF_T] += self.dt
+                    self._pi[K.PI_NSTEP] += 1
+                return n, K.STATUS_OK if n == n_steps else K.STATUS_STOP_TIME, 0
+            done, status, info = K.run_chunk_kernel(n_steps, t_stop, self._pf, self._pi,
+                                                    self._tables, *self._packs())
+            if status == K.STATUS_OVERFLOW:
+                self._alloc_slots(int(1.5 * info) + 64, len(self._wnbr), keep=True)
+            elif status == K.STATUS_WALL_OVERFLOW:
+                self._alloc_slots(len(self._nbr), int(1.5 * info) + 64, keep=True)
+            else:
+                return done, status, info
+            n_steps -= done
+
+    def run(self, t_end, stop_when=None, progress=None) -> RunResult:
+        """Advance to simulated time ``t_end`` [s].
+
+        ``stop_when(sim) -> bool`` is checked between chunks; ``progress(sim)`` is called
+        after each chunk. Raises :class:`SimulationError` (with a clear reason) when an
+        overlap exceeds ``max_overlap_ratio`` or a body leaves the domain.
+        """
+        K = self._K
+        t_end = check_range("t_end", t_end, 0.0)
+        configure_threading(self.threads)
+        t0 = time.perf_counter()
+        s0 = self.step_count
+        reason = "t_end"
+        self._due_ops()
+        while self.t < t_end - 0.5 * self.dt:
+            t_next, s_next = self._next_event(t_end)
+            n = max(1, s_next - self.step_count)
+            if t_next <= self.t + 0.5 * self.dt:
+                t_next = self.t + self.dt
+            done, status, info = self._run_chunk(n, t_next)
+            self._refresh_kinematics()
+            if status == K.STATUS_OVERLAP:
+                ov = float(self._stats[:, [0, 3]].max())
+                self.stop_reason = (
+                    f"overlap/radius {ov:.3g} exceeds max_overlap_ratio "
+                    f"{self.model.max_overlap_ratio:g} at t = {self.t:.6g} s: the time step "
+                    f"(dt = {self.dt:.3g} s) is too large or the contact too soft")
+                raise SimulationError(self.stop_reason)
+            if status == K.STATUS_LEFT:
+                p = self.state.body_pos[info]
+                self.stop_reason = (f"body {info} left the domain at t = {self.t:.6g} s "
+                                    f"(position {np.array2string(p, precision=4)} m)")
+                raise SimulationError(self.stop_reason)
+            self._due_ops()
+            if progress is not None:
+                progress(self)
+            if stop_when is not None and stop_when(self):
+                reason = "stop_when"
+                break
+        self.stop_reason = reason
+        return RunResult(self.t, self.step_count - s0, reason, time.perf_counter() - t0)
+
+    # --- diagnostics --------------------------------------------------------------------
+    def diagnostics(self) -> dict:
+        """Kinetic energies [J], largest overlap/radius, coordination, bodies, time [s].
+
+        ``coordination`` = 2 x (sphere-sphere contacts between bodies) / bodies;
+        ``wall_contacts`` the number of sphere-wall contacts; ``rebuilds`` the number of
+        neighbour-list builds so far; values from the last computed step.
+        """
+        st = self.state
+        et, er = st.kinetic_energy()
+        nb = st.n_bodies
+        npair = float(self._stats[:, 1].sum())
+        return {
+            "t": self.t,
+            "kinetic_translational": et,
+            "kinetic_rotational": er,
+            "max_overlap_ratio": float(self._stats[:, [0, 3]].max()) if nb else 0.0,
+            "coordination": 2.0 * npair / nb if nb else 0.0,
+            "wall_contacts": int(self._stats[:, 2].sum()),
+            "n_bodies": nb,
+            "n_spheres": st.n_spheres,
+            "steps": self.step_count,
+            "rebuilds": self.n_rebuilds,
+        }
+
+    def record_diagnostics(self, every_steps):
+        """Append :meth:`diagnostics` to ``self.history`` every ``every_steps`` steps."""
+        return self.attach(lambda sim: sim.history.append(sim.diagnostics()), steps=every_steps)
