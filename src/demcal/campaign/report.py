@@ -194,7 +194,8 @@ def build_sections(result, figdir: Path):
     S = []
     S.append(("h1", f"demcal calibration report: {st['title']}"))
     if pre["name"] == "quick":
-        S.append(("banner", f"QUICK PRESET. {pre.get('label', '')}"))
+        lab = pre.get("label", "")
+        S.append(("banner", lab if lab.startswith("QUICK PRESET") else f"QUICK PRESET. {lab}"))
     elif pre.get("label"):
         S.append(("p", pre["label"]))
     S.append(("h2", "Study"))

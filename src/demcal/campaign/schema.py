@@ -412,9 +412,9 @@ class SteepestAscent:
         sa = cls(
             group=g,
             step=_num(d, "step", where, 0.5, lo=0.0, lo_open=True),
-            steps_back=_int(d, "steps_back", where, 0, lo=0),
-            steps_forward=_int(d, "steps_forward", where, 4, lo=0),
-            max_extra_steps=_int(d, "max_extra_steps", where, 3, lo=0),
+            steps_back=_int(d, "steps_back", where, 0, lo=0, hi=20),
+            steps_forward=_int(d, "steps_forward", where, 4, lo=0, hi=20),
+            max_extra_steps=_int(d, "max_extra_steps", where, 3, lo=0, hi=20),
         )
         if sa.steps_back + sa.steps_forward < 1:
             raise InputError(f"{where}.steps_forward", "the path needs at least one step")

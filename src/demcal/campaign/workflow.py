@@ -363,11 +363,35 @@ class Campaign:
         # first-order prediction at the current point, from all of the group's factors
         coded_now = {f.id: (current[f.key] - f.middle) / f.half_range for f in facs}
         pred = scr["anova"]["intercept"] + sum(anova[i]["coef"] * coded_now[i] for i in anova)
-        sign = 1 if pred < st.target.mean else -1
         mf = [st.factor(i) for i in move]
         coefs = np.array([anova[i]["coef"] for i in move])
         center = np.array([current[f.key] for f in mf])
         halfr = np.array([f.half_range for f in mf])
+        R = st.replicates
+        tgt = st.target.mean
+        hashes: list[str] = []
+
+        def simulate(pts):
+            """pts: [step index k, values, responses]; a step's seeds follow from k alone."""
+            specs = []
+            for k, vals, _ in pts:
+                params = {**current, **vals}
+                for r in range(R):
+                    seed = st.seeds.steepest_ascent + 100000 * gi + 100 * (k + 50) + r
+                    specs.append(self.spec(f"steepest-{sa.group}", f"step{k:+d}", r, seed,
+                                           g.plate, params))
+            hashes.extend(s.hash for s in specs)
+            y = self.y(self.run_batch(label, specs, self._planned("steepest_ascent")))
+            for p, row in zip(pts, y.reshape(-1, R), strict=True):
+                p[2] = row
+
+        # the current point first: its simulated response decides the direction (a
+        # Plackett-Burman design has no centre point, so its mean is not the centre's
+        # response when the surface is curved, nor once other groups moved factors)
+        p0 = [0, {f.key: float(c) for f, c in zip(mf, center, strict=True)}, None]
+        simulate([p0])
+        y0 = float(p0[2].mean())
+        sign = 1 if y0 < tgt else -1
         n = sa.steps_back + sa.steps_forward + 1
         path = steepest_ascent_path(coefs, center, halfr, n, sign=sign, rate=sa.step,
                                     start=-sa.steps_back, names=move)
@@ -376,49 +400,32 @@ class Campaign:
             label,
             f"{'ascent' if sign > 0 else 'descent'} along {', '.join(move)} from the current "
             f"point, {n} steps ({sa.steps_back} back, {sa.steps_forward} forward)",
-            f"the first-order model predicts {pred:.3f} at the current point, "
-            f"{'below' if sign > 0 else 'above'} the target {st.target.mean:g}; each factor "
-            f"moves in proportion to its coefficient",
-            predicted_at_start=pred, coef={i: float(c) for i, c in zip(move, coefs, strict=True)},
+            f"the current point simulates to {y0:.3f}, {'below' if sign > 0 else 'above'} the "
+            f"target {tgt:g} (the first-order model predicted {pred:.3f}); each factor moves "
+            f"in proportion to its coefficient",
+            simulated_at_start=y0, predicted_at_start=pred,
+            coef={i: float(c) for i, c in zip(move, coefs, strict=True)},
             step={f.key: float(d) for f, d in zip(mf, delta, strict=True)},
         )
-        steps, dropped = [], []
+        others, dropped = [], []
         for _, row in path.iterrows():
+            if int(row["step"]) == 0:
+                continue
             vals = {f.key: float(row[f.id]) for f in mf}
             bad = [k for k, v in vals.items() if not self._physical(k, v)]
             if bad:
                 dropped.append({"step": int(row["step"]), "outside": bad})
                 continue
-            steps.append((int(row["step"]), vals))
+            others.append([int(row["step"]), vals, None])
         if dropped:
             self.decide(label, f"dropped {len(dropped)} step(s) outside the physical range",
                         "restitution must stay in (0, 1] and friction >= 0", dropped=dropped)
-        if not steps:
-            self.decide(label, "no path walked", "every step is outside the physical range")
-            return {"group": sa.group, "factors": move, "steps": [], "best": None}
-        R = st.replicates
-        tgt = st.target.mean
-        # points: [step index, values, creation index (seeds), replicate responses]
-        points = [[k, vals, j, None] for j, (k, vals) in enumerate(steps)]
-        hashes: list[str] = []
-
-        def simulate(pts):
-            specs = []
-            for k, vals, j, _ in pts:
-                params = {**current, **vals}
-                for r in range(R):
-                    seed = st.seeds.steepest_ascent + 100000 * gi + 100 * j + r
-                    specs.append(self.spec(f"steepest-{sa.group}", f"step{k:+d}", r, seed,
-                                           g.plate, params))
-            hashes.extend(s.hash for s in specs)
-            y = self.y(self.run_batch(label, specs, self._planned("steepest_ascent")))
-            for p, row in zip(pts, y.reshape(-1, R), strict=True):
-                p[3] = row
-
-        simulate(points)
+        if others:
+            simulate(others)
+        points = sorted([p0, *others], key=lambda p: p[0])
         extra = 0
         while True:
-            means = np.array([p[3].mean() for p in points])
+            means = np.array([p[2].mean() for p in points])
             b = select_step(means, tgt)
             if len(points) < 2 or extra >= sa.max_extra_steps or 0 < b < len(points) - 1:
                 break
@@ -437,7 +444,7 @@ class Campaign:
                 f"and the target {tgt:g} is not bracketed there",
             )
             extra += 1
-            new = [k, vals, len(points) + len(dropped), None]
+            new = [k, vals, None]
             simulate([new])
             points = sorted([*points, new], key=lambda p: p[0])
         best_step, best_vals = points[b][0], points[b][1]
@@ -462,9 +469,9 @@ class Campaign:
         return {
             "group": sa.group, "plate": g.plate, "factors": move,
             "keys": [f.key for f in mf], "direction": sign, "rate": sa.step,
-            "delta": delta.tolist(), "predicted_at_start": pred,
-            "steps": [{"step": p[0], "values": p[1], "replicates": p[3].tolist(),
-                       "mean": float(p[3].mean())} for p in points],
+            "delta": delta.tolist(), "predicted_at_start": pred, "simulated_at_start": y0,
+            "steps": [{"step": p[0], "values": p[1], "replicates": p[2].tolist(),
+                       "mean": float(p[2].mean())} for p in points],
             "best": best_step, "best_index": b, "dropped": dropped, "extra_steps": extra,
             "hashes": hashes,
         }
