@@ -66,3 +66,19 @@ def test_local_processes_and_dask_cluster_agree(tmp_path):
     assert loc_runs == dsk_runs  # every simulation: same inputs (hash), same responses
     assert loc["calibrated"] == dsk["calibrated"]
     assert loc["validation"]["steel"]["sample"] == dsk["validation"]["steel"]["sample"]
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_dask_by_scheduler_address():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        ex = DaskExecutor(cluster.scheduler_address)
+        try:
+            assert ex.workers == 2
+            fs = [ex.submit(execute_run, standin_repose, {"seed": i}) for i in range(3)]
+            got = {f.result()["responses"]["angle_of_repose_deg"] for f in ex.as_completed(fs)}
+        finally:
+            ex.shutdown()
+    assert got == {standin_repose(seed=i)["angle_of_repose_deg"] for i in range(3)}
