@@ -38,6 +38,7 @@ import json
 import math
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -147,7 +148,8 @@ neigh_modify delay 0
 def run_deck(deck: str, workdir: Path, threads: int = 1, timeout: float | None = None):
     """Write ``in.deck`` into workdir, run LIGGGHTS (MPI ranks when threads > 1).
 
-    Returns (stdout text, wall seconds). Raises RuntimeError with the tail of the
+    Returns (stdout text, wall seconds); ``run_deck.last_cpu_s`` holds the CPU seconds
+    LIGGGHTS used (user + system, all ranks). Raises RuntimeError with the tail of the
     output if LIGGGHTS fails.
     """
     workdir = Path(workdir)
@@ -160,11 +162,16 @@ def run_deck(deck: str, workdir: Path, threads: int = 1, timeout: float | None =
     if threads > 1:
         cmd = ["mpirun", "--oversubscribe", "-np", str(threads), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(
         cmd, cwd=workdir, capture_output=True, text=True, timeout=timeout, env=env
     )
     wall = time.perf_counter() - t0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of LIGGGHTS (all ranks): on a shared machine wall time also counts
+    # the time other jobs held the cores, CPU time does not
+    run_deck.last_cpu_s = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     out = proc.stdout + proc.stderr
     if proc.returncode != 0 or "ERROR" in out:
         raise RuntimeError(f"LIGGGHTS failed (rc {proc.returncode}):\n{out[-3000:]}")
@@ -468,6 +475,7 @@ run {n_steps}
         "steps": n_steps,
         "dt": dt,
         "wall_s": wall,
+        "cpu_s": run_deck.last_cpu_s,
         "sphere_steps_per_s": atoms * n_steps / wall,
     }
 
@@ -486,7 +494,7 @@ def funnel(
     and wheat-steel pairs of the study, hertz + history + cdt rolling friction; cone
     and plate as STL meshes (``fix mesh/surface``), grains as ``fix multisphere`` clumps.
 
-    Returns dict(wall_s, loop_s, steps, dt, spheres, grains, sphere_steps_per_s,
+    Returns dict(wall_s, cpu_s, loop_s, steps, dt, spheres, grains, sphere_steps_per_s,
     threads, angle_deg, height_m, base_radius_m, workdir (if kept)).
     """
     f = FUNNEL
@@ -543,6 +551,7 @@ run {n_steps}
     loop_s, _, steps, atoms = loops[-1] if loops else (float("nan"), threads, n_steps, 0)
     res = {
         "wall_s": wall,
+        "cpu_s": run_deck.last_cpu_s,
         "loop_s": loop_s,
         "steps": steps,
         "dt": dt,
@@ -566,6 +575,106 @@ run {n_steps}
     return res
 
 
+# --- the same cases in demcal (for the cross-check) ------------------------------------
+
+
+def _demcal_builder(pair, wall_pair, gravity=(0.0, 0.0, -9.81), domain=None):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+    from demcal.dem import Material, ModelBuilder
+
+    b = ModelBuilder(gravity=gravity, rolling_model="rvd", domain=domain)
+    b.add_material(
+        Material("wheat", shear_modulus=WHEAT["G"], poisson_ratio=WHEAT["nu"], density=WHEAT["rho"])
+    )
+    b.add_material(
+        Material("steel", shear_modulus=STEEL["G"], poisson_ratio=STEEL["nu"], density=STEEL["rho"])
+    )
+    b.set_pair(
+        "wheat", "wheat", restitution=pair[0], static_friction=pair[1], rolling_friction=pair[2]
+    )
+    b.set_pair(
+        "wheat",
+        "steel",
+        restitution=wall_pair[0],
+        static_friction=wall_pair[1],
+        rolling_friction=wall_pair[2],
+    )
+    return b
+
+
+def demcal_impact(e, target="plate", v=1.0, radius=2e-3, mu=0.5, mur=0.1):
+    """impact_plate / impact_sphere in demcal (rvd rolling = LIGGGHTS cdt, dt = T_R/100).
+
+    Returns dict(e_in, rebound_ratio or restitution, wall_s).
+    """
+    from demcal.dem import Simulation, walls
+
+    b = _demcal_builder((e, mu, mur), (e, mu, mur), gravity=(0.0, 0.0, 0.0))
+    tid = b.add_template(np.zeros((1, 3)), [radius], material="wheat")
+    gap = 0.02 * radius
+    if target == "plate":
+        b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+        b.add_body(tid, (0, 0, radius + gap), velocity=(0, 0, -v))
+    else:
+        b.add_body(tid, (-radius - gap / 2, 0, 0), velocity=(v / 2, 0, 0))
+        b.add_body(tid, (radius + gap / 2, 0, 0), velocity=(-v / 2, 0, 0))
+    model = b.finalize()
+    sim = Simulation(model, dt=rayleigh_time_step(radius, WHEAT) / 100)
+    t0 = time.perf_counter()
+    sim.run(gap / v + 5e-4)
+    wall = time.perf_counter() - t0
+    vel = sim.state.body_vel
+    if target == "plate":
+        return {"e_in": e, "rebound_ratio": float(vel[0, 2] / v), "wall_s": wall}
+    return {"e_in": e, "restitution": float(-(vel[0, 0] - vel[1, 0]) / v), "wall_s": wall}
+
+
+def demcal_pile(
+    n=3000,
+    radius=1.5e-3,
+    t_end=2.5,
+    dt_fraction=0.2,
+    rate=3000.0,
+    pair=WHEAT_WHEAT,
+    wall_pair=WHEAT_STEEL,
+    threads=None,
+    seed=0,
+):
+    """:func:`pile` in demcal: same feed cylinder, rate, floor, pairs and rvd rolling."""
+    from demcal.dem import Factory, Simulation, walls
+    from demcal.dem.factory import CylinderRegion
+
+    b = _demcal_builder(pair, wall_pair, domain=((-0.12, -0.12, -0.005), (0.12, 0.12, 0.1)))
+    tid = b.add_template(np.zeros((1, 3)), [radius], material="wheat")
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    b.add_factory(
+        Factory(
+            CylinderRegion((0, 0, 0.07), (0, 0, 1), 0.015, 0.02),
+            rate=rate,
+            total=n,
+            templates=[tid],
+            velocity=(0, 0, -0.5),
+            seed=seed,
+        )
+    )
+    model = b.finalize()
+    sim = Simulation(model, dt=dt_fraction * rayleigh_time_step(radius, WHEAT), threads=threads)
+    t0 = time.perf_counter()
+    sim.run(t_end)
+    wall = time.perf_counter() - t0
+    pos = sim.state.sphere_pos
+    on = pos[:, 2] > -radius
+    angle, height, base = flank_angle(pos[on], sim.state.sphere_radius[on])
+    return {
+        "angle_deg": angle,
+        "height_m": height,
+        "base_radius_m": base,
+        "n_spheres": int(on.sum()),
+        "steps": sim.step_count,
+        "wall_s": wall,
+    }
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("case", choices=["impact", "pile", "funnel"])
@@ -573,15 +682,19 @@ def main(argv=None):
     p.add_argument("--n", type=int, default=None, help="spheres (pile) or grains (funnel)")
     p.add_argument("--t-end", type=float, default=None)
     p.add_argument("--keep", default=None, help="work directory to keep")
+    p.add_argument("--compare", action="store_true", help="also run the case in demcal")
     a = p.parse_args(argv)
     if not available():
         print("liggghts not found on PATH", file=sys.stderr)
         return 1
     if a.case == "impact":
         rows = []
-        for e in (0.2, 0.5, 0.9):
+        for e in (0.2, 0.5, 0.9, 1.0):
             rows.append({"case": "plate", **impact_plate(e)})
             rows.append({"case": "sphere", **impact_sphere(e)})
+            if a.compare:
+                rows[-2]["demcal"] = demcal_impact(e, "plate")["rebound_ratio"]
+                rows[-1]["demcal"] = demcal_impact(e, "sphere")["restitution"]
         print(json.dumps(rows, indent=1))
     elif a.case == "pile":
         kw = {"threads": a.threads, "workdir": a.keep}
@@ -589,7 +702,12 @@ def main(argv=None):
             kw["n"] = a.n
         if a.t_end:
             kw["t_end"] = a.t_end
-        print(json.dumps(pile(**kw), indent=1))
+        out = {"liggghts": pile(**kw)}
+        if a.compare:
+            kw.pop("workdir")
+            kw.pop("threads")
+            out["demcal"] = demcal_pile(threads=a.threads, **kw)
+        print(json.dumps(out, indent=1))
     else:
         print(
             json.dumps(

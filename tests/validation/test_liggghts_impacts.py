@@ -12,7 +12,6 @@ import math
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 pytestmark = [
@@ -57,33 +56,6 @@ def test_undamped_contact_time_matches_hertz(lg):
         assert res["contact_time"] == pytest.approx(res["contact_time_theory"], rel=0.02)
 
 
-def _demcal_impact(e, target, v=1.0, radius=2e-3):
-    """The same impact in demcal; returns the rebound ratio (or restitution)."""
-    dem = pytest.importorskip("demcal.dem.simulation")
-    from demcal.dem import Material, ModelBuilder, walls
-
-    b = ModelBuilder(gravity=(0, 0, 0), rolling_model="rvd")
-    b.add_material(Material("wheat", shear_modulus=1e7, poisson_ratio=0.29, density=1350))
-    b.add_material(Material("steel", shear_modulus=7.9e10, poisson_ratio=0.3, density=7865))
-    b.set_pair("wheat", "wheat", restitution=e, static_friction=0.5, rolling_friction=0.1)
-    b.set_pair("wheat", "steel", restitution=e, static_friction=0.5, rolling_friction=0.1)
-    tid = b.add_template(np.zeros((1, 3)), [radius], material="wheat")
-    gap = 0.02 * radius
-    if target == "plate":
-        b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
-        b.add_body(tid, (0, 0, radius + gap), velocity=(0, 0, -v))
-    else:
-        b.add_body(tid, (-radius - gap / 2, 0, 0), velocity=(v / 2, 0, 0))
-        b.add_body(tid, (radius + gap / 2, 0, 0), velocity=(-v / 2, 0, 0))
-    model = b.finalize()
-    sim = dem.Simulation(model, dt=model.rayleigh_time_step() / 100)
-    sim.run(gap / v + 5e-4)
-    vel = sim.state.body_vel
-    if target == "plate":
-        return vel[0, 2] / v
-    return -(vel[0, 0] - vel[1, 0]) / v
-
-
 # e = 0.5 in the default run; the sweep (several s per demcal run) behind ``slow``
 DEMCAL_E = [
     pytest.param(0.2, marks=pytest.mark.slow),
@@ -96,7 +68,9 @@ DEMCAL_E = [
 @pytest.mark.parametrize("target", ["plate", "sphere"])
 def test_demcal_agrees_with_liggghts(lg, e, target):
     """demcal and LIGGGHTS on the same impact agree to 1 % (both should return e)."""
-    got = _demcal_impact(e, target)
+    pytest.importorskip("demcal.dem.simulation")
+    res = lg.demcal_impact(e, target)
+    got = res["rebound_ratio"] if target == "plate" else res["restitution"]
     ref = (
         lg.impact_plate(e)["rebound_ratio"]
         if target == "plate"
