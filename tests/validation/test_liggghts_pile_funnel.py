@@ -1,0 +1,61 @@
+"""Cross-check against LIGGGHTS 3.8: a monodisperse sphere pile and the funnel case.
+
+Long runs (minutes): behind ``slow`` and ``liggghts``; skipped without ``liggghts``.
+Measured numbers go in the closing note of issue 3; the assertions here only check that
+each run is complete and physically sane, and that demcal's pile (same feed, floor,
+pairs, rvd = cdt rolling) lands within a few degrees of LIGGGHTS'.
+"""
+
+import importlib.util
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+pytestmark = [
+    pytest.mark.liggghts,
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts not installed"),
+]
+
+_DRIVER = Path(__file__).resolve().parents[2] / "benchmarks" / "liggghts" / "run_liggghts.py"
+
+
+@pytest.fixture(scope="module")
+def lg():
+    spec = importlib.util.spec_from_file_location("run_liggghts", _DRIVER)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def liggghts_pile(lg):
+    return lg.pile(n=3000)
+
+
+def test_liggghts_pile_is_a_cone(liggghts_pile):
+    """3000 spheres of 1.5 mm, mu 0.53, cdt mu_r 0.04: a low cone (angle 5-35 deg)."""
+    res = liggghts_pile
+    assert res["n_spheres"] >= 2900
+    assert 5.0 < res["angle_deg"] < 35.0
+    assert res["height_m"] > 5 * 1.5e-3
+
+
+def test_demcal_pile_matches_liggghts(lg, liggghts_pile):
+    """Same pile in demcal: angle within 4 deg and height within 20 % of LIGGGHTS'."""
+    pytest.importorskip("demcal.dem.simulation")
+    res = lg.demcal_pile(n=3000)
+    assert res["n_spheres"] >= 2900
+    assert res["angle_deg"] == pytest.approx(liggghts_pile["angle_deg"], abs=4.0)
+    assert res["height_m"] == pytest.approx(liggghts_pile["height_m"], rel=0.2)
+
+
+def test_liggghts_funnel_reference_case(lg):
+    """600 grains x 7 spheres all inserted and run to 2.0 s; a pile forms under the outlet."""
+    res = lg.funnel(threads=1)
+    assert res["spheres"] == 4200 and res["grains"] == 600
+    assert res["steps"] == round(2.0 / res["dt"])
+    assert res["wall_s"] > 0 and math.isfinite(res["sphere_steps_per_s"])
+    assert res["height_m"] > 0.005
