@@ -185,3 +185,8 @@ def test_entries_of_wall_material_pairs_and_short_names():
     assert isinstance(cw, walls.CompiledWalls)
     assert cw.material.tolist() == [2, 5] and cw.kind is cw.wall_kind
     assert cw.origin is cw.group_origin and cw.velocity is cw.group_vel
+
+
+def test_plane_bounds_are_infinite():
+    lo, hi = walls.Plane((0, 0, 0), (0, 0, 1)).bounds()
+    assert np.all(np.isneginf(lo)) and np.all(np.isposinf(hi))

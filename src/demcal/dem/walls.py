@@ -287,6 +287,10 @@ class Plane(Wall):
     def local_triangles(self, resolution=48):
         return _grid_square(self.display_size, self.display_size)
 
+    def bounds(self):
+        """An infinite plane has infinite bounds (its drawing does not)."""
+        return np.full(3, -np.inf), np.full(3, np.inf)
+
 
 class RectPlate(Wall):
     """Bounded rectangle: ``centre``, ``normal``, in-plane ``u_axis``, ``half_extents``.
