@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from demcal.dem import _geometry as geo
 
@@ -56,14 +57,15 @@ CASES = [
 @pytest.mark.parametrize("name,kind,row,samples", CASES, ids=[c[0] for c in CASES])
 def test_two_sided_distance_matches_brute_force(name, kind, row, samples):
     """Theory: dist = min over the surface |p - s|; sampled surface, tolerance 2e-3 m-scale."""
+    tree = cKDTree(samples)
     rng = np.random.default_rng(3)
     for p in rng.uniform(-0.4, 0.4, (60, 3)):
         cx, cy, cz, nx, ny, nz, dist, feature = geo.closest_point(kind, row, *p)
-        brute = np.sqrt(((samples - p) ** 2).sum(axis=1)).min()
+        brute = tree.query(p)[0]
         assert dist == pytest.approx(brute, abs=2e-3), (name, p)
         # c lies on the surface (its own distance to the samples is tiny)
         c = np.array([cx, cy, cz])
-        assert np.sqrt(((samples - c) ** 2).sum(axis=1)).min() < 2.5e-3
+        assert tree.query(c)[0] < 2.5e-3
         n = np.array([nx, ny, nz])
         assert np.linalg.norm(n) == pytest.approx(1.0, abs=1e-12)
         # unsigned: p = c + dist * n
