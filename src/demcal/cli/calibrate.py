@@ -108,6 +108,7 @@ def main(argv: list[str]) -> int:
     camp = Campaign(study, store, executor, preset=preset.name, out_dir=out, stream=stream,
                     progress_interval=args.progress_every)
     status = "failed"
+    result = None
     try:
         result = camp.run()
         status = "done"
@@ -119,7 +120,8 @@ def main(argv: list[str]) -> int:
         executor.shutdown(cancel=True)
         raise
     finally:
-        store.end_invocation(inv, status, camp.n_computed, camp.n_reused, camp.n_failed)
+        store.end_invocation(inv, status, camp.n_computed, camp.n_reused, camp.n_failed,
+                             None if result is None else summary(json.loads(result_json(result))))
         if status != "interrupted":
             executor.shutdown(cancel=status != "done")
     text = result_json(result)
