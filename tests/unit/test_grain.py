@@ -15,14 +15,24 @@ def study():
 def test_study_grain_respects_the_study_and_fits(study):
     assert study.n_spheres == 7
     assert np.all(study.radii >= 0.9e-3 - 1e-12) and np.all(study.radii <= 1.4e-3 + 1e-12)
-    # inside the ellipsoid's length, mirror-symmetric, on the long axis
+    # inside the ellipsoid's length, point-symmetric, in the length-width plane
     ext = np.abs(study.centres[:, 0]) + study.radii
     assert ext.max() <= 7.02e-3 / 2 * 1.01
-    assert np.allclose(np.sort(study.centres[:, 0]), -np.sort(-study.centres[:, 0])[::-1])
+    assert np.allclose(study.centres, -study.centres[::-1])
+    assert np.allclose(study.centres[:, 2], 0.0)
     m = study.metrics
-    assert m.symmetric_difference < 0.30
-    assert abs(m.volume_error) < 0.15
-    assert m.surface_mismatch < 0.25e-3
+    assert m.symmetric_difference < 0.15
+    assert abs(m.volume_error) < 0.02
+    assert m.surface_mismatch < 0.12e-3
+    # wider than a line of spheres can be: the zigzag fills the width
+    assert (np.abs(study.centres[:, 1]) + study.radii).max() * 2 > 2 * 1.4e-3 * 1.1
+
+
+def test_axial_layout_is_a_line_of_spheres_and_fits_worse(study):
+    ax = GrainModel.fit(7.02e-3, 3.5e-3, 3.12e-3, layout="axial", maxiter=80)
+    assert np.allclose(ax.centres[:, 1:], 0.0)
+    assert np.allclose(ax.centres[:, 0], -ax.centres[::-1, 0])
+    assert ax.metrics.objective > study.metrics.objective
 
 
 def test_fit_beats_a_naive_layout(study):
@@ -55,7 +65,7 @@ def test_mass_properties_union_not_sum(study):
     assert np.allclose(com, 0.0, atol=1e-6)
     mg, comg, ig = union_mass_properties_grid(study.centres, study.radii, 1350.0)
     assert mg == pytest.approx(m, rel=0.01)
-    assert np.allclose(ig, inertia, rtol=0.02, atol=1e-15)
+    assert np.allclose(ig, inertia, rtol=0.02, atol=1e-3 * inertia.max())
     # long axis has the smallest moment
     ev = np.linalg.eigvalsh(inertia)
     assert inertia[0, 0] == pytest.approx(ev[0], rel=1e-6)

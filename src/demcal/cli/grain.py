@@ -1,7 +1,7 @@
 """``demcal grain``: fit and draw multi-sphere grain models.
 
     demcal grain fit [--length-mm L --width-mm W --thickness-mm T] [--spheres N]
-                     [--radius-mm LO HI] [--layout axial|free] [--stl PATH --stl-scale S]
+                     [--radius-mm LO HI] [--layout planar|axial|free] [--stl PATH --stl-scale S]
                      [--density RHO] [--json]
     demcal grain draw --out grain.png [same shape options]
 """
@@ -23,9 +23,9 @@ def _shape_args(p: argparse.ArgumentParser) -> None:
     lo, hi = GRAIN["sphere_radius_range"]
     p.add_argument("--radius-mm", type=float, nargs=2, default=(lo * 1e3, hi * 1e3),
                    metavar=("LO", "HI"))
-    p.add_argument("--layout", choices=("axial", "free"), default="axial",
-                   help="axial: centres on the long axis, mirror-symmetric (default); "
-                   "free: centres anywhere")
+    p.add_argument("--layout", choices=("planar", "axial", "free"), default="planar",
+                   help="planar: point-symmetric zigzag in the length-width plane "
+                   "(default); axial: on the long axis; free: centres anywhere")
     p.add_argument("--stl", help="fit to this closed STL shape instead of the ellipsoid")
     p.add_argument("--stl-scale", type=float, default=1e-3,
                    help="STL units to metres (default 1e-3: file in mm)")

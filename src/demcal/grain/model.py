@@ -22,9 +22,14 @@ with ``eps`` = 1 % of the smallest semi-axis, so that the objective is different
 the reported metrics use the sharp indicator. Radii are bounded to the user's range.
 
 Layouts:
-- ``"axial"`` (default, the usual filling of a wheat kernel): centres on the long
-  axis, mirror-symmetric about the middle (``n // 2`` free positions plus a middle
-  sphere when ``n`` is odd) and radii mirror-symmetric too;
+- ``"planar"`` (default): centres in the length-width plane, in point-symmetric
+  pairs ``(x, y), (-x, -y)`` plus a middle sphere when ``n`` is odd (so the centre of
+  mass stays at the origin); a zigzag that fills the kernel's width, which a line of
+  spheres of at most 1.4 mm cannot (3.50 mm > 2 x 1.4 mm), and does not roll like a
+  cylinder about its long axis;
+- ``"axial"``: centres on the long axis, mirror-symmetric about the middle and radii
+  mirror-symmetric too (a rounded cylinder: for the study grain every radius ends at
+  the 1.4 mm bound, 23 % symmetric difference against 13 % for ``"planar"``);
 - ``"free"``: every centre free in 3D inside the target's bounding box.
 
 Per-grain sizes (:meth:`GrainModel.sample`) are drawn from independent normal
@@ -236,6 +241,20 @@ def _axial_unpack(theta, n):
     return c, r
 
 
+def _planar_unpack(theta, n):
+    """theta = [x_1, y_1, .., x_k, y_k, r_mid?, r_1..r_k] -> point-symmetric pairs
+    (x, y, 0) and (-x, -y, 0) in the x-y plane, plus a middle sphere when n is odd."""
+    k = n // 2
+    odd = n % 2
+    xy = theta[: 2 * k].reshape(k, 2)
+    r_pairs = theta[2 * k + odd : 2 * k + odd + k]
+    c = np.zeros((n, 3))
+    c[:k, :2] = -xy[::-1]
+    c[k + odd :, :2] = xy
+    r = np.concatenate([r_pairs[::-1], theta[2 * k : 2 * k + odd], r_pairs])
+    return c, r
+
+
 def _free_unpack(theta, n):
     return theta[: 3 * n].reshape(n, 3), theta[3 * n :]
 
@@ -263,6 +282,17 @@ def _fit(target, n_spheres, radius_range, layout, seed, maxiter):
         theta0 = np.concatenate([x0, r0[: odd + k]])
         bounds = [(0.0, float(h[0]))] * k + [(r_lo, r_hi)] * (odd + k)
         unpack = lambda th: _axial_unpack(th, n)
+    elif layout == "planar":
+        k = n // 2
+        odd = n % 2
+        r0 = np.full(n, 0.5 * (r_lo + r_hi))
+        x_end = max(h[0] - r0[0], 0.0)
+        xs = np.linspace(-x_end, x_end, n)[n - k :] if k else np.array([])
+        ys = 0.3 * h[1] * (-1.0) ** np.arange(k)  # start from a zigzag
+        theta0 = np.concatenate([np.column_stack([xs, ys]).ravel(), r0[: odd + k]])
+        bounds = [(0.0, float(h[0])), (-float(h[1]), float(h[1]))] * k
+        bounds += [(r_lo, r_hi)] * (odd + k)
+        unpack = lambda th: _planar_unpack(th, n)
     elif layout == "free":
         r0 = np.full(n, 0.5 * (r_lo + r_hi))
         c0 = np.zeros((n, 3))
@@ -272,7 +302,7 @@ def _fit(target, n_spheres, radius_range, layout, seed, maxiter):
         bounds += [(r_lo, r_hi)] * n
         unpack = lambda th: _free_unpack(th, n)
     else:
-        raise InputError("layout", f"expected 'axial' or 'free', got {layout!r}")
+        raise InputError("layout", f"expected 'axial', 'planar' or 'free', got {layout!r}")
 
     def objective(th):
         c, r = unpack(th)
@@ -314,7 +344,7 @@ class GrainModel:
     radii: np.ndarray
     metrics: FitMetrics | None = None
     radius_range: tuple[float, float] = (0.9e-3, 1.4e-3)
-    layout: str = "axial"
+    layout: str = "planar"
     size_sd: tuple[float, float, float] | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ construction
@@ -326,7 +356,7 @@ class GrainModel:
         thickness: float,
         n_spheres: int = 7,
         radius_range: tuple[float, float] = (0.9e-3, 1.4e-3),
-        layout: str = "axial",
+        layout: str = "planar",
         seed: int = 0,
         maxiter: int = 200,
         size_sd: tuple[float, float, float] | None = None,
@@ -353,7 +383,7 @@ class GrainModel:
         mesh_or_path,
         n_spheres: int = 7,
         radius_range: tuple[float, float] = (0.9e-3, 1.4e-3),
-        layout: str = "axial",
+        layout: str = "planar",
         scale: float = 1.0,
         seed: int = 0,
         maxiter: int = 200,
@@ -374,11 +404,23 @@ class GrainModel:
     @classmethod
     def study(cls, **kw) -> GrainModel:
         """The study's wheat grain: 7 spheres of 0.9-1.4 mm fitted to 7.02 x 3.50 x 3.12 mm
-        (``demcal.defaults.GRAIN``); cached per process."""
+        (``demcal.defaults.GRAIN``), planar layout. With no arguments the stored result
+        of that fit is returned (``_STUDY_FIT``, reproduced by the tests), so worker
+        processes do not refit; otherwise the fit runs (cached per process)."""
         key = tuple(sorted(kw.items()))
         if key not in _STUDY_CACHE:
             from demcal.defaults import GRAIN
 
+            if not kw:
+                c = np.array(_STUDY_FIT["centres"])
+                r = np.array(_STUDY_FIT["radii"])
+                sizes = (GRAIN["length"][0], GRAIN["width"][0], GRAIN["thickness"][0])
+                target = EllipsoidTarget(*(0.5 * np.array(sizes)))
+                _STUDY_CACHE[key] = cls(*sizes, c, r, mismatch(target, c, r),
+                                        GRAIN["sphere_radius_range"], "planar",
+                                        (GRAIN["length"][1], GRAIN["width"][1],
+                                         GRAIN["thickness"][1]))
+                return _STUDY_CACHE[key]
             g = cls.fit(
                 GRAIN["length"][0], GRAIN["width"][0], GRAIN["thickness"][0],
                 n_spheres=kw.pop("n_spheres", GRAIN["spheres"]),
@@ -458,6 +500,22 @@ class GrainModel:
 
 
 _STUDY_CACHE: dict = {}
+
+#: ``GrainModel.fit(7.02e-3, 3.50e-3, 3.12e-3)`` (planar, seed 0), stored [m]:
+#: symmetric difference 13.0 %, volume error -0.1 %, surface mismatch 0.082 mm
+_STUDY_FIT = {
+    "centres": [
+        [-0.0018912257716558194, 3.8090985071525793e-06, 0.0],
+        [-0.0009165767830340625, 0.0004831578129155045, 0.0],
+        [-0.0006898807428754725, -0.00047948372711672724, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0006898807428754725, 0.00047948372711672724, 0.0],
+        [0.0009165767830340625, -0.0004831578129155045, 0.0],
+        [0.0018912257716558194, -3.8090985071525793e-06, 0.0],
+    ],
+    "radii": [0.0014, 0.00133688913868181, 0.0014, 0.0014, 0.0014, 0.00133688913868181,
+              0.0014],
+}
 
 
 def union_mass_properties_grid(centres, radii, density, cells: int = 96):

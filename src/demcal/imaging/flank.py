@@ -73,15 +73,19 @@ def _mad(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
 
 
-def select_flank(r, z, toe: float = 0.15, cap: float = 0.20, z_base: float | None = None):
+def select_flank(r, z, toe: float = 0.15, cap: float = 0.20, z_base: float | None = None,
+                 z_floor: float | None = None):
     """Mask of the profile points between toe and cap (module docstring).
 
-    ``z_base`` is the plate level (default: the lowest profile point)."""
+    ``z_base`` is the plate level (default: the lowest profile point); ``z_floor`` an
+    absolute height below which no point is fitted (a simulated pile's skirt of single
+    grains lying on the plate)."""
     z = np.asarray(z, float)
     lo = float(np.min(z)) if z_base is None else float(z_base)
     hi = float(np.max(z))
     h = hi - lo
-    return (z >= lo + toe * h) & (z <= lo + (1.0 - cap) * h)
+    low = lo + toe * h if z_floor is None else max(lo + toe * h, float(z_floor))
+    return (z >= low) & (z <= lo + (1.0 - cap) * h)
 
 
 def line_fit(r, z, method: str = "huber", seed: int = 0) -> tuple[float, float]:
@@ -129,6 +133,7 @@ def fit_flank_angle(
     method: str = "huber",
     z_base: float | None = None,
     label: str = "",
+    z_floor: float | None = None,
 ) -> FlankFit:
     """Angle of one flank from its profile points ``(r, z)`` (module docstring).
 
@@ -142,6 +147,8 @@ def fit_flank_angle(
     method : {"huber", "theilsen", "ransac", "lsq"}
     z_base : float, optional
         Plate level; default the lowest point of the profile.
+    z_floor : float, optional
+        Absolute height below which points are never fitted (the skirt).
 
     Returns
     -------
@@ -156,7 +163,7 @@ def fit_flank_angle(
     r, z = r[ok], z[ok]
     if len(r) < 3:
         raise InputError("flank", f"need at least 3 profile points, got {len(r)}")
-    m = select_flank(r, z, toe, cap, z_base)
+    m = select_flank(r, z, toe, cap, z_base, z_floor)
     rf, zf = r[m], z[m]
     s, z0 = line_fit(rf, zf, method)
     return FlankFit(

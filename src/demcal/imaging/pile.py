@@ -21,6 +21,10 @@ Method (all lengths in the plate frame: origin at ``plate_point``, z along
    cone it is steeper than the slice mean, because the silhouette is the maximum over
    the depth of the pile.
 
+The toe cut is raised to at least ``skirt`` above the plate (default 2.2 x the median
+sphere radius: just above one grain lying flat), because grains that bounce off the
+pile spread in a single layer (the skirt) that is no part of the slope.
+
 Spheres are included only if their centre is above the plate (``z > 0``) and within
 ``r_max`` of the axis (default: all), so that grains that rolled off the plate are
 ignored.
@@ -129,6 +133,7 @@ def pile_angle(
     toe: float = 0.15,
     cap: float = 0.20,
     method: str = "huber",
+    skirt: float | None = None,
 ) -> PileAngle:
     """Angle of repose of the pile formed by spheres (module docstring).
 
@@ -160,6 +165,7 @@ def pile_angle(
     if len(p) < 10:
         raise InputError("pile", f"only {len(p)} spheres above the plate: no pile to measure")
     z = p[:, 2]
+    floor = 2.2 * float(np.median(rad)) if skirt is None else float(skirt)
     step = 0.5 * float(rad.min())
     grid = np.arange(0.0, rr.max() + rad.max() + step, step)
     phi = np.arctan2(dy, dx)
@@ -173,7 +179,8 @@ def pile_angle(
         ok = np.isfinite(env)
         profiles.append((grid[ok], env[ok]))
         flanks.append(fit_flank_angle(grid[ok], env[ok], toe, cap, method, z_base=0.0,
-                                      label=f"slice {k} ({np.degrees(centre):+.0f} deg)"))
+                                      label=f"slice {k} ({np.degrees(centre):+.0f} deg)",
+                                      z_floor=floor))
     ang = np.array([f.angle_deg for f in flanks])
 
     # camera view: horizontal coordinate across the image
@@ -185,8 +192,10 @@ def pile_angle(
     sx, sz = sgrid[ok], senv[ok]
     left, right = sx < 0.0, sx > 0.0
     sil = [
-        fit_flank_angle(-sx[left], sz[left], toe, cap, method, z_base=0.0, label="left"),
-        fit_flank_angle(sx[right], sz[right], toe, cap, method, z_base=0.0, label="right"),
+        fit_flank_angle(-sx[left], sz[left], toe, cap, method, z_base=0.0, label="left",
+                        z_floor=floor),
+        fit_flank_angle(sx[right], sz[right], toe, cap, method, z_base=0.0, label="right",
+                        z_floor=floor),
     ]
     return PileAngle(
         angle_deg=float(ang.mean()),
