@@ -360,10 +360,11 @@ def _grid_plate(h, n):
 def flank_angle(pos, radius, centre=(0.0, 0.0), n_bins=30, band=(0.2, 0.8)):
     """Angle of a conical pile [deg] from sphere positions (n, 3) and radii.
 
-    The top surface h(r) is the highest sphere top in each radial bin around
-    ``centre``; a straight line is fitted to h(r) where 0.2 h_max < h < 0.8 h_max
-    (the flank, away from the rounded top and the scattered toe). Returns
-    (angle_deg, height_m, base_radius_m).
+    The top surface h(r) is the 95th percentile of sphere tops in each radial bin
+    around ``centre``; a straight line is fitted to h(r) where h lies between
+    max(0.2 h_max, 3 r_max) and 0.8 h_max: the flank, away from the rounded top and
+    from the toe, where grains that rolled away lie one layer thick (top at about
+    2 r_max) and would flatten the fit. Returns (angle_deg, height_m, base_radius_m).
     """
     pos = np.asarray(pos).reshape(-1, 3)
     if len(pos) < 10:
@@ -382,7 +383,8 @@ def flank_angle(pos, radius, centre=(0.0, 0.0), n_bins=30, band=(0.2, 0.8)):
     mid = 0.5 * (edges[1:] + edges[:-1])
     ok = np.isfinite(h)
     h_max = np.nanmax(h)
-    flank = ok & (h > band[0] * h_max) & (h < band[1] * h_max)
+    lower = max(band[0] * h_max, 3.0 * float(rad.max()))
+    flank = ok & (h > lower) & (h < band[1] * h_max)
     if flank.sum() < 3:
         return float("nan"), float(h_max), float(r_max)
     slope, icpt = np.polyfit(mid[flank], h[flank], 1)
@@ -407,10 +409,15 @@ def _read_last_dump(path):
 # --- monodisperse pile ---------------------------------------------------------------
 
 
+#: a steel fence (vertical cylinder) around the pile keeps spheres that roll away on the
+#: plate inside the domain, identically in LIGGGHTS and demcal (none is lost)
+PILE_FENCE_RADIUS = 0.11
+
+
 def pile(
     n=3000,
     radius=1.5e-3,
-    t_end=2.5,
+    t_end=2.0,
     dt_fraction=0.2,
     rate=3000.0,
     threads=1,
@@ -422,7 +429,8 @@ def pile(
     """Pour ``n`` wheat spheres of ``radius`` [m] from a 15 mm-radius tube onto a plate.
 
     Spheres enter at ``rate`` [1/s] in a cylinder 60-80 mm above a steel plane
-    (falling ~0.05 m), and the run goes on to ``t_end`` [s] so the pile settles.
+    (falling ~0.05 m) fenced by a steel cylinder of radius 0.11 m, and the run goes
+    on to ``t_end`` [s] so the pile settles.
     Returns dict(angle_deg, height_m, base_radius_m, n_spheres, steps, wall_s,
     sphere_steps_per_s, dt).
     """
@@ -441,6 +449,7 @@ pair_coeff * *
 timestep {dt:.6g}
 fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
 fix floor all wall/gran {_MODEL} primitive type 2 zplane 0.0
+fix fence all wall/gran {_MODEL} primitive type 2 zcylinder {PILE_FENCE_RADIUS} 0.0 0.0
 fix pts all particletemplate/sphere {_SEEDS[0]} atom_type 1 &
     density constant {WHEAT["rho"]} radius constant {radius}
 fix pdd all particledistribution/discrete {_SEEDS[1]} 1 pts 1.0
@@ -632,7 +641,7 @@ def demcal_impact(e, target="plate", v=1.0, radius=2e-3, mu=0.5, mur=0.1):
 def demcal_pile(
     n=3000,
     radius=1.5e-3,
-    t_end=2.5,
+    t_end=2.0,
     dt_fraction=0.2,
     rate=3000.0,
     pair=WHEAT_WHEAT,
@@ -647,6 +656,8 @@ def demcal_pile(
     b = _demcal_builder(pair, wall_pair, domain=((-0.12, -0.12, -0.005), (0.12, 0.12, 0.1)))
     tid = b.add_template(np.zeros((1, 3)), [radius], material="wheat")
     b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    fence = walls.Cylinder((0, 0, 0.045), (0, 0, 1), PILE_FENCE_RADIUS, 0.1, inside=True)
+    b.add_wall(fence, material="steel")
     b.add_factory(
         Factory(
             CylinderRegion((0, 0, 0.07), (0, 0, 1), 0.015, 0.02),
