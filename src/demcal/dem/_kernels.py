@@ -16,7 +16,8 @@ Data layout (struct of arrays, float64 SI units, bodies contiguous in sphere ord
 - spheres (ns): ``body, material``; ``local (ns, 3)`` centre in the principal body frame;
   ``radius``; derived ``pos, vel, arm = pos - body pos (ns, 3)``; ``ref (ns, 3)`` centre
   at the last neighbour build.
-- neighbour list (half list, each pair once, j > i in row i): ``row (ns + 1)``,
+- neighbour list (half list, each pair once, in the row of the sphere that found it
+  with the half stencil): ``row (ns + 1)``,
   ``nbr (cap)`` int32, ``hist (cap, 6)`` tangential spring [m] and rolling angle [rad]
   per slot; ``touch (cap)`` uint8, 1 while the slot is in contact. Wall list likewise
   (``wrow, wnbr, whist, wtouch``) with wall primitive indices.
@@ -84,49 +85,6 @@ def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
     )
 
 
-@njit(parallel=True, cache=True)
-def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
-    """Sphere centres and velocities of rigid bodies; omega = R I^-1 R^T L.
-
-    x_s = X + R(q) l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
-    """
-    nb = b_pos.shape[0]
-    for b in prange(nb):
-        q = b_quat[b]
-        lx, ly, lz = geo.quat_rotate_inv(q, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
-        wx, wy, wz = geo.quat_rotate(
-            q, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2]
-        )
-        b_omega[b, 0] = wx
-        b_omega[b, 1] = wy
-        b_omega[b, 2] = wz
-        px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
-        vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
-        dmax = 0.0
-        for s in range(b_first[b], b_first[b] + b_count[b]):
-            ax, ay, az = geo.quat_rotate(q, s_local[s, 0], s_local[s, 1], s_local[s, 2])
-            s_arm[s, 0] = ax
-            s_arm[s, 1] = ay
-            s_arm[s, 2] = az
-            x = px + ax
-            y = py + ay
-            z = pz + az
-            s_pos[s, 0] = x
-            s_pos[s, 1] = y
-            s_pos[s, 2] = z
-            s_vel[s, 0] = vx + wy * az - wz * ay
-            s_vel[s, 1] = vy + wz * ax - wx * az
-            s_vel[s, 2] = vz + wx * ay - wy * ax
-            dx = x - s_ref[s, 0]
-            dy = y - s_ref[s, 1]
-            dz = z - s_ref[s, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 > dmax:
-                dmax = d2
-        b_disp2[b] = dmax
-
-
 # --- neighbour lists -----------------------------------------------------------------
 
 
@@ -180,12 +138,22 @@ def cell_sort_kernel(s_pos, cell_size, max_cells):
     return cell_start, cell_sphere, cell_of, lo, dims, h
 
 
+#: the 13 "forward" neighbour cells of the half stencil (each cell pair visited once)
+_HALF_STENCIL = np.array(
+    [(dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+     if dz > 0 or (dz == 0 and dy > 0) or (dz == 0 and dy == 0 and dx > 0)], dtype=np.int64)
+
+
 @njit(parallel=True, cache=True)
-def pair_count_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
-                      counts):
-    """counts[i] = number of j > i of another body with |x_i - x_j| < r_i + r_j + skin."""
+def pair_candidates_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of,
+                           dims, stencil, cand, counts):
+    """Half-stencil search: each pair of spheres of different bodies closer than
+    r_i + r_j + skin is found exactly once, by the sphere i whose cell comes first (or
+    the lower index within one cell); cand[i, :counts[i]] are its partners. counts[i] may
+    exceed cand.shape[1] (then the caller retries with more room)."""
     ns = s_pos.shape[0]
     nx, ny, nz = dims[0], dims[1], dims[2]
+    cap = cand.shape[1]
     for i in prange(ns):
         c = cell_of[i]
         cx = c % nx
@@ -195,21 +163,28 @@ def pair_count_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, ce
         ri = s_radius[i] + skin
         bi = s_body[i]
         n = 0
-        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
-                base = (z * ny + y) * nx
-                for x in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = base + x
-                    for k in range(cell_start[cc], cell_start[cc + 1]):
-                        j = cell_sphere[k]
-                        if j <= i or s_body[j] == bi:
-                            continue
-                        dx = xi - s_pos[j, 0]
-                        dy = yi - s_pos[j, 1]
-                        dz = zi - s_pos[j, 2]
-                        rr = ri + s_radius[j]
-                        if dx * dx + dy * dy + dz * dz < rr * rr:
-                            n += 1
+        for q in range(14):
+            if q == 13:
+                cc = c
+            else:
+                x = cx + stencil[q, 0]
+                y = cy + stencil[q, 1]
+                z = cz + stencil[q, 2]
+                if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz:
+                    continue
+                cc = (z * ny + y) * nx + x
+            for m in range(cell_start[cc], cell_start[cc + 1]):
+                j = cell_sphere[m]
+                if (q == 13 and j <= i) or s_body[j] == bi:
+                    continue
+                dx = xi - s_pos[j, 0]
+                dy = yi - s_pos[j, 1]
+                dz = zi - s_pos[j, 2]
+                rr = ri + s_radius[j]
+                if dx * dx + dy * dy + dz * dz < rr * rr:
+                    if n < cap:
+                        cand[i, n] = j
+                    n += 1
         counts[i] = n
 
 
@@ -237,43 +212,22 @@ def _find_history(old_row, old_nbr, old_hist, old_touch, n_old, oi, oj, hist, to
 
 
 @njit(parallel=True, cache=True)
-def pair_fill_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
-                     row, old_row, old_nbr, old_hist, old_touch, n_old, old_of_new,
-                     nbr, hist, touch):
-    """Fill the half list (rows from ``row``) and carry each pair's contact history."""
-    ns = s_pos.shape[0]
-    nx, ny, nz = dims[0], dims[1], dims[2]
+def pair_fill_kernel(cand, counts, row, old_row, old_nbr, old_hist, old_touch, n_old,
+                     old_of_new, nbr, hist, touch):
+    """Copy the candidates into the list rows and carry each pair's contact history."""
+    ns = counts.shape[0]
     for i in prange(ns):
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
-        ri = s_radius[i] + skin
-        bi = s_body[i]
         k = row[i]
         oi = old_of_new[i]
-        for z in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for y in range(max(cy - 1, 0), min(cy + 2, ny)):
-                base = (z * ny + y) * nx
-                for x in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = base + x
-                    for m in range(cell_start[cc], cell_start[cc + 1]):
-                        j = cell_sphere[m]
-                        if j <= i or s_body[j] == bi:
-                            continue
-                        dx = xi - s_pos[j, 0]
-                        dy = yi - s_pos[j, 1]
-                        dz = zi - s_pos[j, 2]
-                        rr = ri + s_radius[j]
-                        if dx * dx + dy * dy + dz * dz < rr * rr:
-                            nbr[k] = j
-                            for q in range(6):
-                                hist[k, q] = 0.0
-                            touch[k] = 0
-                            _find_history(old_row, old_nbr, old_hist, old_touch, n_old, oi,
-                                          old_of_new[j], hist, touch, k)
-                            k += 1
+        for m in range(counts[i]):
+            j = cand[i, m]
+            nbr[k] = j
+            for q in range(6):
+                hist[k, q] = 0.0
+            touch[k] = 0
+            _find_history(old_row, old_nbr, old_hist, old_touch, n_old, oi, old_of_new[j],
+                          hist, touch, k)
+            k += 1
 
 
 @njit(inline="always", cache=True)
@@ -290,11 +244,12 @@ def _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat, x, y, z):
 
 
 @njit(parallel=True, cache=True)
-def wall_count_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
-                      counts):
-    """counts[i] = number of wall primitives within r_i + skin of sphere i."""
+def wall_candidates_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
+                           cand, counts):
+    """cand[i, :counts[i]] = wall primitives within r_i + skin of sphere i."""
     ns = s_pos.shape[0]
     nw = w_kind.shape[0]
+    cap = cand.shape[1]
     for i in prange(ns):
         n = 0
         lim = s_radius[i] + skin
@@ -302,38 +257,35 @@ def wall_count_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, 
             dist = _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat,
                                   s_pos[i, 0], s_pos[i, 1], s_pos[i, 2])[6]
             if dist < lim:
+                if n < cap:
+                    cand[i, n] = w
                 n += 1
         counts[i] = n
 
 
 @njit(parallel=True, cache=True)
-def wall_fill_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
-                     wrow, old_row, old_nbr, old_hist, old_touch, n_old, old_of_new,
-                     wnbr, whist, wtouch):
+def wall_fill_kernel(cand, counts, wrow, old_row, old_nbr, old_hist, old_touch, n_old,
+                     old_of_new, wnbr, whist, wtouch):
     """Fill the sphere-wall list and carry the history (wall indices never change)."""
-    ns = s_pos.shape[0]
-    nw = w_kind.shape[0]
+    ns = counts.shape[0]
     for i in prange(ns):
         k = wrow[i]
-        lim = s_radius[i] + skin
         oi = old_of_new[i]
-        for w in range(nw):
-            dist = _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat,
-                                  s_pos[i, 0], s_pos[i, 1], s_pos[i, 2])[6]
-            if dist < lim:
-                wnbr[k] = w
-                for q in range(6):
-                    whist[k, q] = 0.0
-                wtouch[k] = 0
-                if 0 <= oi < n_old:
-                    for m in range(old_row[oi], old_row[oi + 1]):
-                        if old_nbr[m] == w:
-                            if old_touch[m]:
-                                for q in range(6):
-                                    whist[k, q] = old_hist[m, q]
-                                wtouch[k] = 1
-                            break
-                k += 1
+        for m in range(counts[i]):
+            w = cand[i, m]
+            wnbr[k] = w
+            for q in range(6):
+                whist[k, q] = 0.0
+            wtouch[k] = 0
+            if 0 <= oi < n_old:
+                for mm in range(old_row[oi], old_row[oi + 1]):
+                    if old_nbr[mm] == w:
+                        if old_touch[mm]:
+                            for q in range(6):
+                                whist[k, q] = old_hist[mm, q]
+                            wtouch[k] = 1
+                        break
+            k += 1
 
 
 @njit(cache=True)
@@ -367,29 +319,29 @@ def _balance_chunks(row, nchunk, chunk):
 
 
 @njit(parallel=True, cache=True)
-def pair_force_kernel(chunk, row, nbr, hist, touch, s_pos, s_vel, s_arm, s_radius,
-                      s_material, s_body, b_mass, b_omega, b_imin, e_star, g_star, damp,
-                      mu_s, mu_r, dt, roll, clip, eta_r,
-                      f_buf, t_buf, r_buf, stats):
-    """Sphere-sphere contacts of the half list; chunk c adds into buffer c.
+def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm,
+                 s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
+                 w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
+                 e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
+                 f_buf, t_buf, r_buf, stats):
+    """All contacts of the spheres of each chunk; chunk c adds into buffer c.
+
+    Sphere-sphere contacts of the half list (R* = R_i R_j/(R_i + R_j), m* from the body
+    masses) and sphere-wall contacts (R* = R_i, m* = body mass, the wall's prescribed
+    velocity at the contact point).
 
     Forces on i: F = F_n n + F_t; on j: -F. Torques about each sphere centre with the
     contact point in the middle of the overlap. Rolling torques of the constant-torque
     models ("standard", "rvd") go to ``r_buf`` (limited by the integrator), the others
     to ``t_buf``.
-    Chunk c touches only spheres >= chunk[c] (j > i), so only that range is zeroed.
+    The buffers are zero on entry (the integrator zeroes what it reads).
     """
     nchunk = chunk.shape[0] - 1
-    ns = s_pos.shape[0]
     for c in prange(nchunk):
         lo = chunk[c]
-        for s in range(lo, ns):
-            for k in range(3):
-                f_buf[c, s, k] = 0.0
-                t_buf[c, s, k] = 0.0
-                r_buf[c, s, k] = 0.0
         ovmax = 0.0
         ncontact = 0
+        nwall = 0
         for i in range(lo, chunk[c + 1]):
             xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
             ri = s_radius[i]
@@ -525,48 +477,6 @@ def pair_force_kernel(chunk, row, nbr, hist, touch, s_pos, s_vel, s_arm, s_radiu
                 t_buf[c, j, 0] += tjx
                 t_buf[c, j, 1] += tjy
                 t_buf[c, j, 2] += tjz
-            f_buf[c, i, 0] += fix
-            f_buf[c, i, 1] += fiy
-            f_buf[c, i, 2] += fiz
-            t_buf[c, i, 0] += tix
-            t_buf[c, i, 1] += tiy
-            t_buf[c, i, 2] += tiz
-            r_buf[c, i, 0] += rix
-            r_buf[c, i, 1] += riy
-            r_buf[c, i, 2] += riz
-        stats[c, 0] = ovmax
-        stats[c, 1] = ncontact
-
-
-@njit(parallel=True, cache=True)
-def wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_radius,
-                      s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
-                      w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
-                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
-                      wf, wt, wr, stats):
-    """Sphere-wall contacts: R* = R_i, m* = body mass; walls have prescribed motion.
-
-    Writes (not adds) the wall force, torque and standard rolling torque of every sphere.
-    """
-    nchunk = chunk.shape[0] - 1
-    for c in prange(nchunk):
-        ovmax = 0.0
-        ncontact = 0
-        for i in range(chunk[c], chunk[c + 1]):
-            fix = 0.0
-            fiy = 0.0
-            fiz = 0.0
-            tix = 0.0
-            tiy = 0.0
-            tiz = 0.0
-            rix = 0.0
-            riy = 0.0
-            riz = 0.0
-            xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
-            ri = s_radius[i]
-            mi = s_material[i]
-            bi = s_body[i]
-            wix, wiy, wiz = b_omega[bi, 0], b_omega[bi, 1], b_omega[bi, 2]
             for k in range(wrow[i], wrow[i + 1]):
                 w = wnbr[k]
                 cx, cy, cz, nx, ny, nz, dist, feat = _wall_distance(
@@ -579,7 +489,7 @@ def wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_r
                             whist[k, q] = 0.0
                     continue
                 wtouch[k] = 1
-                ncontact += 1
+                nwall += 1
                 if d > ovmax * ri:
                     ovmax = d / ri
                 li = ri - 0.5 * d
@@ -644,29 +554,40 @@ def wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_r
                         tix += ux
                         tiy += uy
                         tiz += uz
-            wf[i, 0] = fix
-            wf[i, 1] = fiy
-            wf[i, 2] = fiz
-            wt[i, 0] = tix
-            wt[i, 1] = tiy
-            wt[i, 2] = tiz
-            wr[i, 0] = rix
-            wr[i, 1] = riy
-            wr[i, 2] = riz
-        stats[c, 3] = ovmax
-        stats[c, 2] = ncontact
+            f_buf[c, i, 0] += fix
+            f_buf[c, i, 1] += fiy
+            f_buf[c, i, 2] += fiz
+            t_buf[c, i, 0] += tix
+            t_buf[c, i, 1] += tiy
+            t_buf[c, i, 2] += tiz
+            r_buf[c, i, 0] += rix
+            r_buf[c, i, 1] += riy
+            r_buf[c, i, 2] += riz
+        stats[c, 0] = ovmax
+        stats[c, 1] = ncontact
+        stats[c, 2] = nwall
 
 
 # --- integration ---------------------------------------------------------------------
 
 
 @njit(inline="always", cache=True)
+def _cos_sin(theta):
+    """(cos theta, sin theta); Taylor series below 0.02 rad (exact to rounding there:
+    the truncation error < theta^8/8! < 1e-18), libm above. DEM rotation steps are tiny."""
+    if abs(theta) < 0.02:
+        t2 = theta * theta
+        c = 1.0 - t2 * (0.5 - t2 * (1.0 / 24.0 - t2 * (1.0 / 720.0)))
+        sn = theta * (1.0 - t2 * (1.0 / 6.0 - t2 * (1.0 / 120.0 - t2 * (1.0 / 5040.0))))
+        return c, sn
+    return math.cos(theta), math.sin(theta)
+
+
+@njit(inline="always", cache=True)
 def _rotate_body_axis(axis, theta, q0, q1, q2, q3, p0, p1, p2):
     """Exact free rotation about principal axis ``axis`` by theta: q <- q (x) r, pi <- R^T pi."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    ch = math.cos(0.5 * theta)
-    sh = math.sin(0.5 * theta)
+    c, s = _cos_sin(theta)
+    ch, sh = _cos_sin(0.5 * theta)
     if axis == 0:
         q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, sh, 0.0, 0.0)
         p1, p2 = c * p1 + s * p2, -s * p1 + c * p2
@@ -679,11 +600,63 @@ def _rotate_body_axis(axis, theta, q0, q1, q2, q3, p0, p1, p2):
     return q0, q1, q2, q3, p0, p1, p2
 
 
+@njit(inline="always", cache=True)
+def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count, s_local,
+                     s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
+    """Sphere centres and velocities of body b; omega = R I^-1 R^T L.
+
+    x_s = X + R(q) l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
+    """
+    q = b_quat[b]
+    lx, ly, lz = geo.quat_rotate_inv(q, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
+    wx, wy, wz = geo.quat_rotate(
+        q, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2]
+    )
+    b_omega[b, 0] = wx
+    b_omega[b, 1] = wy
+    b_omega[b, 2] = wz
+    px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
+    vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
+    dmax = 0.0
+    for s in range(b_first[b], b_first[b] + b_count[b]):
+        ax, ay, az = geo.quat_rotate(q, s_local[s, 0], s_local[s, 1], s_local[s, 2])
+        s_arm[s, 0] = ax
+        s_arm[s, 1] = ay
+        s_arm[s, 2] = az
+        x = px + ax
+        y = py + ay
+        z = pz + az
+        s_pos[s, 0] = x
+        s_pos[s, 1] = y
+        s_pos[s, 2] = z
+        s_vel[s, 0] = vx + wy * az - wz * ay
+        s_vel[s, 1] = vy + wz * ax - wx * az
+        s_vel[s, 2] = vz + wx * ay - wy * ax
+        dx = x - s_ref[s, 0]
+        dy = y - s_ref[s, 1]
+        dz = z - s_ref[s, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 > dmax:
+            dmax = d2
+    b_disp2[b] = dmax
+
+
 @njit(parallel=True, cache=True)
-def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_count,
-                     b_mass, b_inertia, b_fixed, b_omega, dt, gx, gy, gz, lo, hi,
-                     b_pos, b_vel, b_quat, b_angmom, b_force, b_torque):
-    """Gather sphere forces to bodies and advance them one step; returns #bodies outside.
+def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
+    """Sphere centres and velocities of all bodies (see :func:`_body_kinematics`)."""
+    for b in prange(b_pos.shape[0]):
+        _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                         s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+
+
+@njit(parallel=True, cache=True)
+def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_inertia,
+                     b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
+                     b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque, b_disp2,
+                     s_pos, s_vel, s_arm):
+    """Gather sphere forces to bodies (zeroing the buffers), advance the bodies one step,
+    and compute the sphere kinematics of the next step; returns #bodies outside [lo, hi].
 
     The constant-torque rolling resistances ("standard", "rvd") T_r act as a
     resistance: the impulse dt T_r is scaled by lambda in [0, 1] so that it brings the
@@ -705,34 +678,30 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_c
         ry = 0.0
         rz = 0.0
         for s in range(b_first[b], b_first[b] + b_count[b]):
-            sfx = wf[s, 0]
-            sfy = wf[s, 1]
-            sfz = wf[s, 2]
-            stx = wt[s, 0]
-            sty = wt[s, 1]
-            stz = wt[s, 2]
-            rx += wr[s, 0]
-            ry += wr[s, 1]
-            rz += wr[s, 2]
+            sfx = 0.0
+            sfy = 0.0
+            sfz = 0.0
             for c in range(nchunk):
-                if chunk[c] > s:
-                    break
                 sfx += f_buf[c, s, 0]
                 sfy += f_buf[c, s, 1]
                 sfz += f_buf[c, s, 2]
-                stx += t_buf[c, s, 0]
-                sty += t_buf[c, s, 1]
-                stz += t_buf[c, s, 2]
+                tx += t_buf[c, s, 0]
+                ty += t_buf[c, s, 1]
+                tz += t_buf[c, s, 2]
                 rx += r_buf[c, s, 0]
                 ry += r_buf[c, s, 1]
                 rz += r_buf[c, s, 2]
+                for k in range(3):
+                    f_buf[c, s, k] = 0.0
+                    t_buf[c, s, k] = 0.0
+                    r_buf[c, s, k] = 0.0
             ax, ay, az = s_arm[s, 0], s_arm[s, 1], s_arm[s, 2]
             fx += sfx
             fy += sfy
             fz += sfz
-            tx += stx + ay * sfz - az * sfy
-            ty += sty + az * sfx - ax * sfz
-            tz += stz + ax * sfy - ay * sfx
+            tx += ay * sfz - az * sfy
+            ty += az * sfx - ax * sfz
+            tz += ax * sfy - ay * sfx
         b_force[b, 0] = fx
         b_force[b, 1] = fy
         b_force[b, 2] = fz
@@ -764,8 +733,7 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_c
                                          b_angmom[b, 2] + dt * tz)
         rn = math.sqrt(rx * rx + ry * ry + rz * rz)
         if rn > 0.0:
-            # u: the direction the resistance opposes (-T_r / |T_r|; = omega/|omega| for
-            # "standard")
+            # u: the direction the resistance opposes (-T_r / |T_r|)
             u0, u1, u2 = geo.quat_rotate_inv(qq, -rx / rn, -ry / rn, -rz / rn)
             j0, j1, j2 = geo.quat_rotate_inv(qq, dt * rx, dt * ry, dt * rz)
             a = u0 * p0 / i0 + u1 * p1 / i1 + u2 * p2 / i2
@@ -783,9 +751,9 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_c
             wx, wy, wz = geo.quat_rotate(qq, p0 / i0, p1 / i0, p2 / i0)
             wn = math.sqrt(wx * wx + wy * wy + wz * wz)
             if wn > 0.0:
-                h = 0.5 * wn * dt
-                sh = math.sin(h) / wn
-                q0, q1, q2, q3 = _quat_mul(math.cos(h), wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
+                ch, sh = _cos_sin(0.5 * wn * dt)
+                sh /= wn
+                q0, q1, q2, q3 = _quat_mul(ch, wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
         else:
             h = 0.5 * dt
             for ax in (0, 1, 2, 1, 0):
@@ -810,6 +778,8 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first, b_c
         b_angmom[b, 0] = lx
         b_angmom[b, 1] = ly
         b_angmom[b, 2] = lz
+        _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                         s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
     return nout
 
 
@@ -826,19 +796,35 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
     skin = pf[PF_SKIN]
     cell_start, cell_sphere, cell_of, lo, dims, h = cell_sort_kernel(
         s_pos, 2.0 * pf[PF_RMAX] + skin, max(8 * ns, 4096))
-    pair_count_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
-                      counts)
-    total = 0
-    for i in range(ns):
-        total += counts[i]
+    cap = 16
+    while True:
+        cand = np.empty((ns, cap), np.int32)
+        pair_candidates_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere,
+                               cell_of, dims, _HALF_STENCIL, cand, counts)
+        need = 0
+        total = 0
+        for i in range(ns):
+            need = max(need, counts[i])
+            total += counts[i]
+        if need <= cap:
+            break
+        cap = need + 8
     if total > nbr.shape[0]:
         return STATUS_OVERFLOW, total
     wall_counts = np.empty(ns, np.int64)
-    wall_count_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
-                      wall_counts)
-    wtotal = 0
-    for i in range(ns):
-        wtotal += wall_counts[i]
+    wcap = 4
+    while True:
+        wcand = np.empty((ns, wcap), np.int32)
+        wall_candidates_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin,
+                               g_quat, wcand, wall_counts)
+        need = 0
+        wtotal = 0
+        for i in range(ns):
+            need = max(need, wall_counts[i])
+            wtotal += wall_counts[i]
+        if need <= wcap:
+            break
+        wcap = need + 4
     if wtotal > wnbr.shape[0]:
         return STATUS_WALL_OVERFLOW, wtotal
     n_old = pi[PI_NOLD]
@@ -857,12 +843,11 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
         ow_hist[:nw_slot] = whist[:nw_slot]
         ow_touch[:nw_slot] = wtouch[:nw_slot]
     _prefix(counts, row)
-    pair_fill_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of, dims,
-                     row, o_row, o_nbr, o_hist, o_touch, n_old, old_of_new, nbr, hist, touch)
+    pair_fill_kernel(cand, counts, row, o_row, o_nbr, o_hist, o_touch, n_old, old_of_new,
+                     nbr, hist, touch)
     _prefix(wall_counts, wrow)
-    wall_fill_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat, wrow,
-                     ow_row, ow_nbr, ow_hist, ow_touch, n_old, old_of_new, wnbr, whist,
-                     wtouch)
+    wall_fill_kernel(wcand, wall_counts, wrow, ow_row, ow_nbr, ow_hist, ow_touch, n_old,
+                     old_of_new, wnbr, whist, wtouch)
     for i in range(ns):
         old_of_new[i] = i
         s_ref[i, 0] = s_pos[i, 0]
@@ -886,7 +871,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     old_of_new); walls = (kind, geom, material, group, origin, quat, pivot, vel, omega,
     motion, angle, extent); lists = (row, nbr, hist, touch, o_row, o_nbr, o_hist,
     o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk);
-    work = (f_buf, t_buf, r_buf, wf, wt, wr, stats, counts).
+    work = (f_buf, t_buf, r_buf, stats, counts).
     """
     e_star, g_star, damp, mu_s, mu_r = tables
     (b_pos, b_vel, b_quat, b_angmom, b_omega, b_mass, b_inertia, b_imin, b_first, b_count,
@@ -896,7 +881,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
      g_motion, g_angle, g_extent) = walls
     (row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch, wrow, wnbr, whist, wtouch,
      ow_row, ow_nbr, ow_hist, ow_touch, chunk) = lists
-    f_buf, t_buf, r_buf, wf, wt, wr, stats, counts = work
+    f_buf, t_buf, r_buf, stats, counts = work
     dt = pf[PF_DT]
     skin = pf[PF_SKIN]
     gx, gy, gz = pf[PF_GX], pf[PF_GY], pf[PF_GZ]
@@ -907,11 +892,11 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     clip = pi[PI_CLIP] != 0
     ng = g_origin.shape[0]
     nb = b_pos.shape[0]
+    kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
+                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
     for step in range(n_steps):
         if pf[PF_T] >= t_stop - 0.5 * dt:
             return step, STATUS_STOP_TIME, 0
-        kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                          s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
         dmax2 = 0.0
         for b in range(nb):
             if b_disp2[b] > dmax2:
@@ -923,22 +908,24 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
                 wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, counts)
             if status != STATUS_OK:
                 return step, status, need
-        pair_force_kernel(chunk, row, nbr, hist, touch, s_pos, s_vel, s_arm, s_radius,
-                          s_material, s_body, b_mass, b_omega, b_imin, e_star, g_star, damp,
-                          mu_s, mu_r, dt, roll, clip, eta_r, f_buf, t_buf, r_buf, stats)
-        wall_force_kernel(chunk, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm, s_radius,
-                          s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
-                          w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
-                          e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
-                          wf, wt, wr, stats)
+        force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos, s_vel,
+                     s_arm, s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind,
+                     w_geom, w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
+                     e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
+                     f_buf, t_buf, r_buf, stats)
         ov = 0.0
         for c in range(stats.shape[0]):
-            ov = max(ov, stats[c, 0], stats[c, 3])
+            ov = max(ov, stats[c, 0])
         if ov > pf[PF_MAX_OVERLAP]:
+            # the buffers hold this step's forces: zero them for the next call
+            f_buf[:] = 0.0
+            t_buf[:] = 0.0
+            r_buf[:] = 0.0
             return step, STATUS_OVERLAP, 0
-        nout = integrate_kernel(chunk, f_buf, t_buf, r_buf, wf, wt, wr, s_arm, b_first,
-                                b_count, b_mass, b_inertia, b_fixed, b_omega, dt, gx, gy, gz,
-                                lo, hi, b_pos, b_vel, b_quat, b_angmom, b_force, b_torque)
+        nout = integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass,
+                                b_inertia, b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
+                                b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
+                                b_disp2, s_pos, s_vel, s_arm)
         if ng > 0:
             advance_wall_poses(pf[PF_T], dt, g_motion, g_origin, g_quat, g_pivot, g_vel,
                                g_omega, g_angle)

@@ -188,9 +188,6 @@ class Simulation:
         self._f_buf = np.zeros((nc, ns, 3))
         self._t_buf = np.zeros((nc, ns, 3))
         self._r_buf = np.zeros((nc, ns, 3))
-        self._wf = np.zeros((ns, 3))
-        self._wt = np.zeros((ns, 3))
-        self._wr = np.zeros((ns, 3))
         self._stats = np.zeros((nc, self._K.N_STAT))
         self._counts = np.zeros(ns, np.int64)
 
@@ -320,8 +317,7 @@ class Simulation:
                  self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
                  self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
                  self._chunk)
-        work = (self._f_buf, self._t_buf, self._r_buf, self._wf, self._wt, self._wr,
-                self._stats, self._counts)
+        work = (self._f_buf, self._t_buf, self._r_buf, self._stats, self._counts)
         del K
         return bodies, spheres, walls, lists, work
 
@@ -399,7 +395,7 @@ class Simulation:
             done, status, info = self._run_chunk(n, t_next)
             self._refresh_kinematics()
             if status == K.STATUS_OVERLAP:
-                ov = float(self._stats[:, [0, 3]].max())
+                ov = float(self._stats[:, 0].max())
                 self.stop_reason = (
                     f"overlap/radius {ov:.3g} exceeds max_overlap_ratio "
                     f"{self.model.max_overlap_ratio:g} at t = {self.t:.6g} s: the time step "
@@ -435,7 +431,7 @@ class Simulation:
             "t": self.t,
             "kinetic_translational": et,
             "kinetic_rotational": er,
-            "max_overlap_ratio": float(self._stats[:, [0, 3]].max()) if nb else 0.0,
+            "max_overlap_ratio": float(self._stats[:, 0].max()) if nb else 0.0,
             "coordination": 2.0 * npair / nb if nb else 0.0,
             "wall_contacts": int(self._stats[:, 2].sum()),
             "n_bodies": nb,
