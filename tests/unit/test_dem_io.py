@@ -87,3 +87,37 @@ def test_static_walls_written_once(tmp_path):
         w(_fake_sim(k * 0.1, 4, wa))
     assert len(list(tmp_path.glob("spheres_*.vtu"))) == 3
     assert [p.name for p in tmp_path.glob("walls*.vtp")] == ["walls.vtp"]
+
+
+def test_writer_and_factory_on_the_engine(tmp_path):
+    """End to end with the real Simulation: factory inserts, writer reads the engine's names."""
+    pytest.importorskip("demcal.dem.simulation")
+    from demcal.dem import Factory, Material, ModelBuilder, Simulation
+    from demcal.dem.factory import CylinderRegion
+
+    b = ModelBuilder(rolling_model="rvd", domain=((-0.1, -0.1, -0.01), (0.1, 0.1, 0.2)))
+    b.add_material(Material("wheat", shear_modulus=1e7, poisson_ratio=0.29, density=1350))
+    b.add_material(Material("steel", shear_modulus=7.9e10, poisson_ratio=0.3, density=7865))
+    b.set_pair("wheat", "wheat", restitution=0.52, static_friction=0.53, rolling_friction=0.04)
+    b.set_pair("wheat", "steel", restitution=0.472, static_friction=0.494, rolling_friction=0.1)
+    c = np.array([[x, 0, 0] for x in (-1.8, -0.9, 0, 0.9, 1.8)]) * 1e-3
+    tid = b.add_template(c, [1e-3, 1.2e-3, 1.3e-3, 1.2e-3, 1e-3], material="wheat")
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    b.add_wall(walls.Cone((0, 0, 0.1), (0, 0, 1), 0.01, 0.04, 0.1), material="steel")
+    f = Factory(
+        CylinderRegion((0, 0, 0.141), (0, 0, 1), 0.03, 0.014),
+        rate=1000,
+        total=30,
+        templates=[tid],
+        velocity=(0, 0, -1),
+    )
+    b.add_factory(f)
+    sim = Simulation(b.finalize())
+    writer = VTKWriter(tmp_path, every=0.01)
+    sim.attach(writer, every=writer.every)
+    sim.run(0.035)
+    assert f.n_inserted == 30 and sim.state.n_spheres == 150
+    sets = ET.parse(tmp_path / "spheres.pvd").getroot().findall("Collection/DataSet")
+    _, arr = _arrays(tmp_path / sets[-1].get("file"))
+    assert arr["Points"].shape[0] in (100, 150) and "radius" in arr and "body_id" in arr
+    assert (tmp_path / "walls.vtp").exists()
