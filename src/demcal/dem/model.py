@@ -153,6 +153,7 @@ class Model:
     domain: tuple | None
     max_overlap_ratio: float
     pairs: dict = field(default_factory=dict)
+    on_leave: str = "stop"
 
     @property
     def template_centres(self):
@@ -197,10 +198,14 @@ class ModelBuilder:
         ratio of the rolling spring; Ai et al. 2011 use 0.3).
     max_overlap_ratio : float, default 0.25: overlap / radius above which the
         simulation stops (the time step or the stiffness is wrong).
+    on_leave : "stop" (default: a body leaving the domain raises SimulationError) or
+        "remove" (it is deleted, counted in ``sim.n_removed``; e.g. grains falling off
+        a plate).
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), rolling_model="standard", domain=None,
-                 clip_normal_force=False, rolling_damping=0.3, max_overlap_ratio=0.25):
+                 clip_normal_force=False, rolling_damping=0.3, max_overlap_ratio=0.25,
+                 on_leave="stop"):
         if rolling_model not in ROLLING_MODELS:
             raise InputError("rolling_model", f"expected one of {sorted(ROLLING_MODELS)}, "
                              f"got {rolling_model!r}")
@@ -217,6 +222,9 @@ class ModelBuilder:
         self.rolling_damping = check_range("rolling_damping", rolling_damping, 0.0)
         self.max_overlap_ratio = check_range("max_overlap_ratio", max_overlap_ratio, 0.0, 1.0,
                                              lo_open=True)
+        if on_leave not in ("stop", "remove"):
+            raise InputError("on_leave", f"expected 'stop' or 'remove', got {on_leave!r}")
+        self.on_leave = on_leave
         self.materials: list[Material] = []
         self.material_index: dict[str, int] = {}
         self.pairs: dict[tuple[int, int], PairCoefficients] = {}
@@ -330,4 +338,5 @@ class ModelBuilder:
             domain=self.domain,
             max_overlap_ratio=self.max_overlap_ratio,
             pairs=dict(self.pairs),
+            on_leave=self.on_leave,
         )

@@ -45,8 +45,10 @@ def funnel_model(n_grains=None, rolling_model="rvd", seed=0):
     f = FUNNEL
     n = int(f["n_grains"] if n_grains is None else n_grains)
     h = f["plate_half_width"]
-    b = ModelBuilder(gravity=(0, 0, -9.81), rolling_model=rolling_model,
-                     domain=((-h - 0.05, -h - 0.05, -0.05), (h + 0.05, h + 0.05, 0.2)))
+    # grains that bounce off the plate's edge fall out of the domain and are deleted
+    # (LIGGGHTS loses them the same way)
+    b = ModelBuilder(gravity=(0, 0, -9.81), rolling_model=rolling_model, on_leave="remove",
+                     domain=((-h - 0.01, -h - 0.01, -0.01), (h + 0.01, h + 0.01, 0.16)))
     b.add_material(Material("wheat", shear_modulus=1e7, poisson_ratio=0.29, density=1350))
     b.add_material(Material("steel", shear_modulus=7.9e10, poisson_ratio=0.3, density=7865))
     b.set_pair("wheat", "wheat", restitution=0.52, static_friction=0.53, rolling_friction=0.04)
@@ -108,4 +110,5 @@ def run_funnel(threads=1, t_end=None, n_grains=None, rolling_model="rvd", skin=N
         "mean_spheres": sphere_steps[0] / max(steps, 1),
         "compile_s": compile_s,
         "rolling_model": rolling_model,
+        "removed": sim.n_removed,
     }

@@ -116,6 +116,7 @@ class Simulation:
         self._ops: list[_Op] = []
         self.history: list[dict] = []
         self.stop_reason = None
+        self.n_removed = 0
         self._nchunk = max(1, self.threads)
         self._init_params()
         self._init_lists()
@@ -208,39 +209,65 @@ class Simulation:
         velocities = np.zeros((n, 3)) if velocities is None else velocities
         omegas = np.zeros((n, 3)) if omegas is None else omegas
         st = self.state
-        K = self._K
-        if self._pi[K.PI_FORCE_REBUILD] == 2:
-            # an insertion is pending: the old list is already in the o_* buffers
-            ns_old = int(self._pi[K.PI_NOLD])
-            src = (self._o_row, self._o_nbr, self._o_hist, self._o_touch,
-                   self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch)
-        else:
-            ns_old = st.n_spheres
-            src = (self._row, self._nbr, self._hist, self._touch,
-                   self._wrow, self._wnbr, self._whist, self._wtouch)
-        # the current list, in the old indexing, becomes the "old" list of the next build
-        n_slot = int(src[0][ns_old])
-        n_wslot = int(src[4][ns_old])
-        o_row, ow_row = src[0][: ns_old + 1].copy(), src[4][: ns_old + 1].copy()
-        keep_pairs = tuple(a[:n_slot].copy() for a in src[1:4])
-        keep_walls = tuple(a[:n_wslot].copy() for a in src[5:8])
+        saved = self._save_list()
+        ns0 = st.n_spheres
         idx = st.add_bodies(self.model.templates, ids, positions, quats, velocities, omegas,
                             fixed)
-        ns = st.n_spheres
-        self._row = np.zeros(ns + 1, np.int64)
-        self._wrow = np.zeros(ns + 1, np.int64)
-        self._o_row = np.zeros(ns + 1, np.int64)
-        self._ow_row = np.zeros(ns + 1, np.int64)
-        self._o_row[: ns_old + 1] = o_row
-        self._ow_row[: ns_old + 1] = ow_row
-        self._o_nbr[:n_slot], self._o_hist[:n_slot], self._o_touch[:n_slot] = keep_pairs
-        self._ow_nbr[:n_wslot], self._ow_hist[:n_wslot], self._ow_touch[:n_wslot] = keep_walls
-        self._old_of_new = np.arange(ns, dtype=np.int64)
-        self._pi[K.PI_NOLD] = ns_old
-        self._pi[K.PI_FORCE_REBUILD] = 2
+        old_of_new = np.full(st.n_spheres, -1, np.int64)
+        old_of_new[:ns0] = np.arange(ns0)
+        self._restore_list(saved, old_of_new)
         self._alloc_work()
         self._refresh_kinematics()
         return idx
+
+    def remove_bodies(self, index):
+        """Delete bodies ``index``; the other contacts keep their history."""
+        saved = self._save_list()
+        old_sphere = self.state.remove_bodies(index)
+        self._restore_list(saved, old_sphere)
+        self._alloc_work()
+        self._refresh_kinematics()
+
+    def _save_list(self):
+        """The current lists, in the current indexing (or the pending old ones)."""
+        K = self._K
+        if self._pi[K.PI_FORCE_REBUILD] == 2:
+            # a change is pending: the old list is already in the o_* buffers
+            ns_old = int(self._pi[K.PI_NOLD])
+            src = (self._o_row, self._o_nbr, self._o_hist, self._o_touch,
+                   self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch)
+            remap = self._old_of_new
+        else:
+            ns_old = self.state.n_spheres
+            src = (self._row, self._nbr, self._hist, self._touch,
+                   self._wrow, self._wnbr, self._whist, self._wtouch)
+            remap = None
+        n_slot = int(src[0][ns_old])
+        n_wslot = int(src[4][ns_old])
+        return (ns_old, src[0][: ns_old + 1].copy(), src[4][: ns_old + 1].copy(),
+                tuple(a[:n_slot].copy() for a in src[1:4]),
+                tuple(a[:n_wslot].copy() for a in src[5:8]), remap)
+
+    def _restore_list(self, saved, old_of_new):
+        """Put the saved list in the o_* buffers; the next step rebuilds and carries the
+        history through ``old_of_new`` (new sphere -> old sphere index, -1 = new)."""
+        K = self._K
+        ns_old, o_row, ow_row, pairs, wpairs, remap = saved
+        if remap is not None:  # compose with the pending remap
+            old_of_new = np.where(old_of_new >= 0, remap[np.maximum(old_of_new, 0)], -1)
+        ns = self.state.n_spheres
+        self._row = np.zeros(ns + 1, np.int64)
+        self._wrow = np.zeros(ns + 1, np.int64)
+        self._o_row = np.zeros(max(ns, ns_old) + 1, np.int64)
+        self._ow_row = np.zeros(max(ns, ns_old) + 1, np.int64)
+        self._o_row[: ns_old + 1] = o_row
+        self._ow_row[: ns_old + 1] = ow_row
+        n, nw = len(pairs[0]), len(wpairs[0])
+        self._o_nbr[:n], self._o_hist[:n], self._o_touch[:n] = pairs
+        self._ow_nbr[:nw], self._ow_hist[:nw], self._ow_touch[:nw] = wpairs
+        self._old_of_new = np.ascontiguousarray(old_of_new, dtype=np.int64)
+        self._pi[K.PI_NOLD] = ns_old
+        self._pi[K.PI_FORCE_REBUILD] = 2
 
     # --- operations ---------------------------------------------------------------------
     def attach(self, operation, every=None, steps=None, at_start=False):
@@ -401,6 +428,15 @@ class Simulation:
                     f"{self.model.max_overlap_ratio:g} at t = {self.t:.6g} s: the time step "
                     f"(dt = {self.dt:.3g} s) is too large or the contact too soft")
                 raise SimulationError(self.stop_reason)
+            if status == K.STATUS_LEFT and self.model.on_leave == "remove":
+                lo, hi = self.model.domain if self.model.domain else (None, None)
+                p = self.state.body_pos
+                out = ~np.all(np.isfinite(p), axis=1)
+                if lo is not None:
+                    out |= np.any(p < lo, axis=1) | np.any(p > hi, axis=1)
+                self.remove_bodies(np.nonzero(out)[0])
+                self.n_removed += int(out.sum())
+                status = K.STATUS_OK
             if status == K.STATUS_LEFT:
                 p = self.state.body_pos[info]
                 self.stop_reason = (f"body {info} left the domain at t = {self.t:.6g} s "

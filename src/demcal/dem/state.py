@@ -94,6 +94,28 @@ class State:
         er = 0.5 * float(np.sum(np.einsum("ij,ij->i", self.body_angmom, self.body_omega)))
         return et, er
 
+    _BODY_FIELDS = ("body_pos", "body_vel", "body_quat_principal", "body_principal_quat",
+                    "body_angmom", "body_omega", "body_mass", "body_inertia", "body_imin",
+                    "body_template", "body_count", "body_fixed", "body_force", "body_torque",
+                    "body_disp2")
+    _SPHERE_FIELDS = ("sphere_body", "sphere_material", "sphere_local", "sphere_radius",
+                      "sphere_pos", "sphere_vel", "sphere_arm", "sphere_ref")
+
+    def remove_bodies(self, index):
+        """Delete bodies ``index`` (and their spheres); returns old sphere index per new one."""
+        keep = np.ones(self.n_bodies, bool)
+        keep[np.asarray(index, dtype=np.int64)] = False
+        skeep = keep[self.sphere_body]
+        old_sphere = np.nonzero(skeep)[0]
+        new_body = np.cumsum(keep) - 1
+        for name in self._BODY_FIELDS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
+        for name in self._SPHERE_FIELDS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[skeep]))
+        self.sphere_body = np.ascontiguousarray(new_body[self.sphere_body])
+        self.body_first = np.concatenate([[0], np.cumsum(self.body_count)[:-1]]).astype(np.int64)
+        return old_sphere
+
     def _append(self, name, values):
         setattr(self, name, np.ascontiguousarray(np.concatenate([getattr(self, name), values])))
 

@@ -1,0 +1,68 @@
+"""Sliding onset on a tilted plane and the rolling stop distance (standard model)."""
+
+import math
+
+import numpy as np
+import pytest
+from _helpers import Simulation, builder, walls
+
+R = 1e-3
+G = 9.81
+
+
+def _flat_body_on_slope(theta_deg, mu, model="standard"):
+    """A flat 2x2 clump (cannot roll) on a plane, gravity tilted by theta about y."""
+    th = math.radians(theta_deg)
+    b = builder(model, e=0.3, mu=mu, mu_r=0.1, gravity=(G * math.sin(th), 0, -G * math.cos(th)))
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    t = b.add_template([[R, R, 0], [-R, R, 0], [R, -R, 0], [-R, -R, 0]], [R] * 4, "wheat")
+    b.add_body(t, (0, 0, R))
+    return Simulation(b.finalize())
+
+
+@pytest.mark.parametrize("model", ["standard", "rvd", "epsd"])
+def test_sliding_onset_at_atan_mu(model):
+    """Static friction mu_s = 0.5: onset at theta_c = atan(0.5) = 26.57 deg. At
+    theta_c - 1.5 deg the body stays (< 2 um in 0.1 s, the tangential spring's elastic
+    offset); at theta_c + 1.5 deg it slides with a = g (sin theta - mu cos theta)
+    (within 3 %)."""
+    mu = 0.5
+    tc = math.degrees(math.atan(mu))
+    sim = _flat_body_on_slope(tc - 1.5, mu, model)
+    sim.run(0.02)
+    x0 = sim.state.body_pos[0, 0]
+    sim.run(0.12)
+    assert abs(sim.state.body_pos[0, 0] - x0) < 2e-6
+    th = tc + 1.5
+    sim = _flat_body_on_slope(th, mu, model)
+    sim.run(0.02)
+    v0, t0 = sim.state.body_vel[0, 0], sim.t
+    sim.run(0.12)
+    a = (sim.state.body_vel[0, 0] - v0) / (sim.t - t0)
+    a_th = G * (math.sin(math.radians(th)) - mu * math.cos(math.radians(th)))
+    assert a == pytest.approx(a_th, rel=0.03)
+
+
+def test_rolling_stop_distance_standard_model():
+    """A sphere released on a ramp (theta = 10 deg) rolls down S = 20 mm, then along a
+    flat plate, and stops after L where mu_r = S sin(theta) / (S cos(theta) + L)
+    (energy balance, the lab's rolling test), i.e. L = S (sin theta / mu_r - cos theta)
+    = 15.0 mm for mu_r = 0.1; within 8 % (the corner at the ramp foot removes the
+    normal velocity, about sin^2(theta) = 3 % of the kinetic energy)."""
+    theta = math.radians(10.0)
+    mu_r, S = 0.1, 0.02
+    b = builder("standard", e=0.3, mu=0.9, mu_r=mu_r, gravity=(0, 0, -G))
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")  # the flat plate
+    # ramp through the origin line x = 0, rising toward -x
+    b.add_wall(walls.Plane((0, 0, 0), (math.sin(theta), 0, math.cos(theta))), material="steel")
+    t = b.add_sphere_template(R, "wheat")
+    # contact point S up the ramp from the foot; centre R along the ramp normal
+    foot_to_contact = np.array([-S * math.cos(theta), 0, S * math.sin(theta)])
+    centre = foot_to_contact + R * np.array([math.sin(theta), 0, math.cos(theta)])
+    b.add_body(t, centre)
+    sim = Simulation(b.finalize())
+    sim.run(1.5, stop_when=lambda s: s.t > 0.05 and np.linalg.norm(s.state.body_vel[0]) < 1e-5)
+    assert np.linalg.norm(sim.state.body_vel[0]) < 1e-4
+    L = sim.state.body_pos[0, 0]  # contact point on the flat is below the centre
+    L_th = S * (math.sin(theta) / mu_r - math.cos(theta))
+    assert L == pytest.approx(L_th, rel=0.08)

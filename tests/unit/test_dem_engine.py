@@ -1,0 +1,181 @@
+"""Unit tests of the engine's Python tier: validation, time step, lists, stops."""
+
+import math
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "physics"))
+from _helpers import Simulation, builder, walls  # noqa: E402
+
+from demcal.dem import Material, ModelBuilder, SimulationError  # noqa: E402
+from demcal.dem.materials import beta_from_restitution, restitution_from_beta  # noqa: E402
+from demcal.dem.timestep import rayleigh_time_step  # noqa: E402
+from demcal.errors import InputError  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(shear_modulus=-1.0, poisson_ratio=0.3, density=1000), "shear_modulus"),
+        (dict(shear_modulus=1e7, poisson_ratio=0.6, density=1000), "poisson_ratio"),
+        (dict(shear_modulus=1e7, poisson_ratio=0.3, density=0.0), "density"),
+    ],
+)
+def test_material_rejects_bad_values(kwargs, field):
+    with pytest.raises(InputError, match=field) as e:
+        Material("wheat", **kwargs)
+    assert "range" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [(dict(restitution=0.0), "restitution"), (dict(restitution=1.2), "restitution"),
+     (dict(static_friction=-0.1), "static_friction"),
+     (dict(rolling_friction=-0.01), "rolling_friction")],
+)
+def test_pair_rejects_bad_values(kwargs, field):
+    b = builder()
+    with pytest.raises(InputError, match=f"wheat-steel.{field}.*range"):
+        b.set_pair("wheat", "steel", **kwargs)
+
+
+def test_radius_dt_and_names_rejected():
+    b = builder()
+    with pytest.raises(InputError, match=r"sphere_radii\[1\].*range"):
+        b.add_template([[0, 0, 0], [1e-3, 0, 0]], [1e-3, 0.0], "wheat")
+    with pytest.raises(InputError, match="material"):
+        b.add_sphere_template(1e-3, "glass")
+    with pytest.raises(InputError, match="rolling_model"):
+        ModelBuilder(rolling_model="magic")
+    t = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, 0))
+    m = b.finalize()
+    for dt in (0.0, -1e-6):
+        with pytest.raises(InputError, match="dt.*range"):
+            Simulation(m, dt=dt)
+
+
+def test_rayleigh_time_step_and_warning():
+    """T_R = pi R sqrt(rho/G)/(0.1631 nu + 0.8766): 3.556e-5 s for the 0.9 mm wheat
+    sphere of the reference case; dt defaults to 20 %; above 40 % a warning."""
+    tr = rayleigh_time_step(0.9e-3, 1350, 1e7, 0.29)
+    assert tr == pytest.approx(math.pi * 0.9e-3 * math.sqrt(1350 / 1e7) / (0.1631 * 0.29 + 0.8766))
+    assert tr == pytest.approx(3.556e-5, rel=1e-3)
+    with pytest.raises(InputError, match="radius"):
+        rayleigh_time_step(0.0, 1350, 1e7, 0.29)
+    b = builder()
+    t = b.add_sphere_template(0.9e-3, "wheat")
+    b.add_body(t, (0, 0, 0))
+    m = b.finalize()
+    assert Simulation(m).dt == pytest.approx(0.2 * tr)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Simulation(m, dt=0.39 * tr)
+    with pytest.warns(RuntimeWarning, match="Rayleigh"):
+        Simulation(m, dt=0.5 * tr)
+
+
+def test_restitution_beta_round_trip():
+    for e in (0.1, 0.52, 0.9, 1.0):
+        assert restitution_from_beta(beta_from_restitution(e)) == pytest.approx(e) if e < 1 \
+            else beta_from_restitution(e) == 0.0
+
+
+def test_import_compiles_nothing():
+    """``import demcal.dem`` loads no Numba; building a model compiles no kernel (they
+    compile, or load from Numba's cache, on the first simulation)."""
+    code = "import sys, demcal.dem; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    code = ("import demcal.dem as d, demcal.dem._kernels as K; b = d.ModelBuilder(); "
+            "b.add_material(d.Material('a', 1e7, 0.3, 1000)); t = b.add_sphere_template(1e-3, 'a');"
+            "b.add_body(t, (0, 0, 0)); b.add_wall(d.walls.Plane((0, 0, 0), (0, 0, 1)), 'a'); "
+            "b.finalize(); print(sum(len(f.signatures) for f in "
+            "(K.force_kernel, K.integrate_kernel, K.run_chunk_kernel, K.rebuild_kernel)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
+
+
+def _slope_sim(skin=None, theta_deg=20.0):
+    th = math.radians(theta_deg)
+    b = builder("standard", e=0.3, mu=0.5, mu_r=0.1,
+                gravity=(9.81 * math.sin(th), 0, -9.81 * math.cos(th)))
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    t = b.add_template([[1e-3, 1e-3, 0], [-1e-3, 1e-3, 0], [1e-3, -1e-3, 0], [-1e-3, -1e-3, 0]],
+                       [1e-3] * 4, "wheat")
+    s = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, 1e-3))
+    b.add_body(s, (0.0, 0, 3e-3))  # resting on the clump
+    b.add_body(s, (-0.01, 0.01, 1e-3), velocity=(0.3, -0.2, 0))  # slides and rolls
+    return Simulation(b.finalize(), skin=skin)
+
+
+def test_history_survives_rebuilds_and_buffer_growth():
+    """Forces do not depend on the list: a tiny skin (a rebuild every few steps) and
+    buffers that start too small (grown on overflow) give the same trajectories as the
+    default within 1e-9 m; a lost tangential history would let the clump slip."""
+    ref = _slope_sim()
+    ref.run(0.03)
+    tiny = _slope_sim(skin=2e-6)
+    tiny._alloc_slots(1, 1)  # force the overflow -> grow -> repeat path
+    tiny.run(0.03)
+    assert tiny.n_rebuilds > 20 * ref.n_rebuilds
+    np.testing.assert_allclose(tiny.state.body_pos, ref.state.body_pos, rtol=0, atol=1e-9)
+
+
+def test_insertion_and_removal_keep_history():
+    """Adding and deleting bodies between chunks leaves the resting clump where it is
+    (< 1e-9 m), so the contact histories were carried through the index changes."""
+    ref = _slope_sim()
+    ref.run(0.05)
+    sim = _slope_sim()
+    s = 1
+    for k in range(3):
+        sim.run(0.01 * (k + 1))
+        sim.add_bodies([s], [(0.05, 0.01 * k, 0.01)])
+    sim.remove_bodies([3, 4])
+    sim.run(0.05)
+    assert sim.state.n_bodies == 4
+    np.testing.assert_allclose(sim.state.body_pos[:2], ref.state.body_pos[:2], atol=1e-9)
+
+
+def test_stops_with_a_reason():
+    b = builder(gravity=(0, 0, -9.81), domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)))
+    t = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, 0), velocity=(5.0, 0, 0))
+    sim = Simulation(b.finalize())
+    with pytest.raises(SimulationError, match="body 0 left the domain"):
+        sim.run(0.1)
+    # too large a time step: huge overlaps
+    b = builder()
+    t = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (-1.01e-3, 0, 0), velocity=(10, 0, 0))
+    b.add_body(t, (1.01e-3, 0, 0), velocity=(-10, 0, 0))
+    with pytest.warns(RuntimeWarning):
+        sim = Simulation(b.finalize(), dt=1e-4)
+    with pytest.raises(SimulationError, match="overlap"):
+        sim.run(1e-3)
+
+
+def test_remove_on_leave_and_diagnostics():
+    b = builder(gravity=(0, 0, -9.81), domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)),
+                on_leave="remove")
+    t = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, 0), velocity=(5.0, 0, 0))
+    b.add_body(t, (0, 0.005, 0))
+    sim = Simulation(b.finalize())
+    sim.record_diagnostics(100)
+    r = sim.run(0.01)
+    assert r.reason == "t_end" and sim.n_removed == 1 and sim.state.n_bodies == 1
+    d = sim.diagnostics()
+    for k in ("kinetic_translational", "kinetic_rotational", "max_overlap_ratio",
+              "coordination", "n_bodies", "t"):
+        assert k in d
+    assert len(sim.history) >= 10
+    assert d["kinetic_translational"] == pytest.approx(
+        0.5 * sim.state.body_mass[0] * (9.81 * sim.t) ** 2, rel=1e-3)
