@@ -25,8 +25,8 @@ gives the mapping DEM input -> bench reading, which :func:`invert_bench` inverts
   a body has slid once it moved ``slide_mm`` (default 0.1 mm, far above the
   elastic creep of the contact) relative to the plate; the
   slip angle is the plate angle when ``n_slide`` (default 3) have slid;
-  ``mu_s = tan(angle)``. A lone sphere rolls (at ``tan(angle) ~ mu_r`` with the
-  standard model) instead of slipping; the non-rolling verification body is
+  ``mu_s = tan(angle)``. A lone sphere rolls (held only by rolling resistance,
+  ``tan(angle) <= mu_r``) instead of slipping; the non-rolling verification body is
   ``shape="triad"``, three equal touching spheres lying flat.
 
 Bodies: ``"grain"`` the study's 7-sphere grain (mean sizes), ``"sphere"`` the sphere of
@@ -221,7 +221,8 @@ class RollResult:
     """Roll test: ``rolling_distance_mm`` L on the flat plate, ``rolling_friction_measured``
     from the study's formula, the DEM input ``rolling_friction_input``; ``stopped``
     False if the body was still moving at ``t_max`` or left the plate (L is then a
-    lower bound)."""
+    lower bound); ``reached_flat`` False if it stopped on the incline (L = 0: the
+    reading saturates at tan(theta), an upper bound)."""
 
     rolling_distance_mm: float
     rolling_friction_measured: float
@@ -231,6 +232,7 @@ class RollResult:
     shape: str
     plate: str
     stopped: bool = True
+    reached_flat: bool = True
     shear_modulus: float = float("nan")
     simulated_s: float = 0.0
     wall_s: float = 0.0
@@ -301,7 +303,8 @@ def run_roll(
         if slow >= 3:
             stopped = True
             break
-    L = max(float(np.asarray(sim.state.body_pos)[0, 0]), 0.0)
+    x_end = float(np.asarray(sim.state.body_pos)[0, 0])
+    L = max(x_end, 0.0)
     return RollResult(
         rolling_distance_mm=1e3 * L,
         rolling_friction_measured=rolling_friction_formula(th_deg, s, L),
@@ -311,6 +314,7 @@ def run_roll(
         shape=shape,
         plate=plate,
         stopped=stopped,
+        reached_flat=x_end > 0.0,
         shear_modulus=g,
         simulated_s=float(sim.t),
         wall_s=time.perf_counter() - w0,

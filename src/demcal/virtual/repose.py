@@ -84,7 +84,8 @@ class ReposeResult:
     ``n_on_plate``: grains below the outlet at the end; ``simulated_s`` [s];
     ``wall_s``: wall-clock time of the run [s]; ``settled``: the kinetic-energy gate
     was met (or the final kinetic energy is below it, in ``"time"`` mode);
-    ``kinetic_energy_j`` at the end [J].
+    ``kinetic_energy_j`` at the end [J]; ``note``: why the angles are NaN, if they are
+    (no pile formed).
     """
 
     angle_of_repose_deg: float
@@ -107,6 +108,7 @@ class ReposeResult:
     pairs: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
+    note: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -123,7 +125,8 @@ def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_mo
     geo = (geometry or FunnelGeometry()).checked()
     plate = check_plate(plate)
     n_grains = int(check_range("n_grains", n_grains, 1))
-    half = max(geo.plate_size) / 2 + 0.05
+    # grains that leave the plate land on the catch plane and may roll far on it
+    half = max(geo.plate_size) / 2 + 1.0
     domain = ((-half, -half, -0.1), (half, half, geo.top_height + geo.factory_height + 0.05))
     b, resolved, g = new_builder(shear_modulus, pairs, rolling_model=rolling_model,
                                  domain=domain)
@@ -237,12 +240,19 @@ def run_repose(
     ke = kinetic_energy(sim)
     if settle == "time":
         settled = ke < ke_per_grain * max(nb, 1)
-    res_angle = measure_repose(sim, geo)
-    body_z = np.asarray(sim.state.body_pos, float)[:, 2]
+    try:
+        res_angle = measure_repose(sim, geo)
+    except InputError as exc:  # no pile (too few grains on the plate): NaN, say why
+        res_angle = None
+        note = str(exc)
+    else:
+        note = ""
+    nan = float("nan")
+    body_z = np.asarray(sim.state.body_pos, float).reshape(-1, 3)[:, 2]
     result = ReposeResult(
-        angle_of_repose_deg=res_angle.angle_deg,
-        angle_sd_deg=res_angle.sd_deg,
-        silhouette_angle_deg=res_angle.silhouette_angle_deg,
+        angle_of_repose_deg=res_angle.angle_deg if res_angle else nan,
+        angle_sd_deg=res_angle.sd_deg if res_angle else nan,
+        silhouette_angle_deg=res_angle.silhouette_angle_deg if res_angle else nan,
         n_grains=nb,
         simulated_s=float(sim.t),
         wall_s=0.0,
@@ -252,18 +262,20 @@ def run_repose(
         settled=bool(settled),
         kinetic_energy_j=ke,
         n_on_plate=int(((body_z > 0) & (body_z < geo.outlet_height)).sum()),
-        pile_height_mm=1e3 * res_angle.height,
-        flank_angles_deg=[f.angle_deg for f in res_angle.flanks],
-        silhouette_flank_angles_deg=[f.angle_deg for f in res_angle.silhouette_flanks],
+        pile_height_mm=1e3 * res_angle.height if res_angle else nan,
+        flank_angles_deg=[f.angle_deg for f in res_angle.flanks] if res_angle else [],
+        silhouette_flank_angles_deg=(
+            [f.angle_deg for f in res_angle.silhouette_flanks] if res_angle else []),
         shear_modulus=g,
         dt_s=float(getattr(sim, "dt", float("nan"))),
         pairs=resolved,
         geometry=asdict(geo),
+        note=note,
     )
     prog({"t": sim.t, "n_bodies": nb, "kinetic": ke,
-          "angle_deg": f"{res_angle.angle_deg:.2f}"}, force=True)
+          "angle_deg": f"{result.angle_of_repose_deg:.2f}"}, force=True)
     result.wall_s = time.perf_counter() - wall0
-    if out_dir:
+    if out_dir and res_angle is not None:
         from demcal.imaging.pile import draw_pile
 
         os.makedirs(out_dir, exist_ok=True)

@@ -1,0 +1,106 @@
+"""Virtual bench tests: single-body verifications (the readings recover the DEM inputs),
+the grain's mapping, the inversion, and the CLI."""
+
+import json
+import math
+
+import pytest
+
+from demcal.errors import InputError
+from demcal.virtual import bench
+
+# small time steps: the verification is about the test procedure, not the time step
+DT = 2e-6
+
+
+@pytest.mark.parametrize("e", [0.3, 0.6])
+def test_drop_recovers_restitution_for_a_sphere(e):
+    r = bench.run_drop("sphere", "steel", restitution=e, dt=DT)
+    assert r.restitution_measured == pytest.approx(e, rel=0.02)
+    assert r.rebound_height_mm == pytest.approx(200.0 * e * e, rel=0.04)
+
+
+def test_drop_of_the_grain_reads_lower_than_its_input():
+    # rotation takes part of the rebound energy: the grain reads below the DEM input
+    r = bench.run_drop("grain", "steel", repeats=3, seed=1)
+    assert len(r.repeats) == 3
+    assert 0.0 < r.restitution_measured < r.restitution_input
+
+
+def test_roll_recovers_rolling_friction_for_a_sphere_on_a_gentle_incline():
+    # at 6 deg the impact and spin-mismatch loss at the foot of the incline is < 1 %
+    r = bench.run_roll("sphere", "steel", rolling_friction=0.05, incline_deg=6.0)
+    assert r.stopped
+    assert r.rolling_friction_measured == pytest.approx(0.05, rel=0.04)
+    ideal = 20.0 * (math.sin(math.radians(6)) - 0.05 * math.cos(math.radians(6))) / 0.05
+    assert r.rolling_distance_mm == pytest.approx(ideal, rel=0.06)
+
+
+def test_roll_at_the_default_incline_reads_high_by_the_foot_loss():
+    r = bench.run_roll("sphere", "steel", rolling_friction=0.08)
+    assert 0.08 < r.rolling_friction_measured < 0.08 * 1.12
+
+
+def test_slip_of_a_non_rolling_body_gives_tan_angle_equal_mu_s():
+    r = bench.run_slip("triad", "steel", static_friction=0.4, n_grains=3, n_slide=2)
+    assert r.static_friction_measured == pytest.approx(0.4, rel=0.03)
+    assert math.tan(math.radians(r.slip_angle_deg)) == pytest.approx(r.static_friction_measured)
+
+
+def test_a_lone_sphere_rolls_before_it_slips():
+    # a sphere is held only by rolling resistance (tan(angle) <= mu_r), far below mu_s
+    r = bench.run_slip("sphere", "steel", static_friction=0.5, n_grains=1, n_slide=1,
+                       pairs={"wheat-steel.rolling_friction": 0.1}, tilt_rate_deg_s=10.0)
+    assert r.static_friction_measured < 0.1 + 0.02
+
+
+def test_invert_bench_finds_the_input_of_a_sphere_drop():
+    res = bench.invert_bench("drop", 0.5, shape="sphere", bracket=(0.3, 0.7), dt=4e-6,
+                             xtol=5e-3)
+    assert res.converged
+    assert res.dem_input == pytest.approx(0.5, abs=0.02)
+    assert res.reading == pytest.approx(0.5, abs=0.01)
+    assert 3 <= len(res.evaluations) <= 10
+
+
+def test_invert_bench_says_when_the_value_is_out_of_reach():
+    with pytest.raises(InputError, match="outside"):
+        bench.invert_bench("drop", 0.99, shape="sphere", bracket=(0.2, 0.5))
+
+
+def test_bad_names_are_input_errors():
+    with pytest.raises(InputError, match="valid"):
+        bench.run_drop("cube")
+    with pytest.raises(InputError, match="valid"):
+        bench.run_drop("sphere", plate="glass")
+    with pytest.raises(InputError, match="valid pairs"):
+        bench.run_drop("sphere", pairs={"wheat-glass.restitution": 0.3})
+    with pytest.raises(InputError):
+        bench.invert_bench("fly", 0.3)
+
+
+def test_cli_drop_json_stdout_is_pure_json(capsys):
+    from demcal.cli.virtual import main
+
+    assert main(["drop", "--shape", "sphere", "--restitution", "0.5", "--json"]) == 0
+    out = capsys.readouterr()
+    d = json.loads(out.out)
+    assert {"rebound_height_mm", "restitution_measured"} <= set(d)
+
+
+def test_cli_roll_and_slip_keys(capsys):
+    from demcal.cli.virtual import main
+
+    assert main(["roll", "--shape", "sphere", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {"rolling_distance_mm", "rolling_friction_measured"} <= set(d)
+    assert main(["slip", "--shape", "triad", "--grains", "1", "--slide", "1",
+                 "--tilt-rate-deg-s", "15", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {"slip_angle_deg", "static_friction_measured"} <= set(d)
+
+
+def test_cli_unknown_override_lists_valid_ones():
+    from demcal.cli.main import main
+
+    assert main(["virtual", "drop", "--set", "wheat-steel.stiffness=1"]) == 2

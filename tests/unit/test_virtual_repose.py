@@ -1,0 +1,98 @@
+"""The virtual funnel test: a small pile (reduced modulus, small funnel), determinism,
+picklability for process pools, and the CLI contract."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+from demcal.errors import InputError
+from demcal.virtual.repose import FunnelGeometry, ReposeResult, build_repose_model, run_repose
+
+# a smaller funnel, lower over a 40 mm plate (the excess falls off): a heap in seconds
+SMALL = FunnelGeometry(outlet_height=0.025, top_diameter=0.06, top_height=0.07,
+                       plate_size=(0.04, 0.04))
+FAST = dict(shear_modulus=1e6, settle="energy", t_end=1.0, geometry=SMALL, threads=1)
+
+
+@pytest.fixture(scope="module")
+def small_pile(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pile")
+    return run_repose("steel", n_grains=120, seed=0, out_dir=str(out), **FAST), out
+
+
+def test_small_pile_forms_and_is_measured(small_pile):
+    res, out = small_pile
+    assert isinstance(res, ReposeResult)
+    assert res.n_grains == 120
+    assert 40 <= res.n_on_plate < 120  # some fell off the small plate
+    assert res.settled
+    # a few layers of grains: the pipeline is checked here, the angle at full size
+    # (tests/validation/test_virtual_full.py)
+    assert abs(res.angle_of_repose_deg) < 45.0
+    assert 0.0 < res.silhouette_angle_deg < 50.0
+    assert res.angle_sd_deg >= 0.0
+    assert len(res.flank_angles_deg) == 8
+    assert res.pile_height_mm > 5.0  # a heap, not a monolayer of grains
+    d = res.to_dict()
+    for k in ("angle_of_repose_deg", "angle_sd_deg", "silhouette_angle_deg", "n_grains",
+              "simulated_s", "wall_s"):
+        assert k in d
+    json.dumps(d)
+    assert (out / "pile.png").read_bytes()[:4] == b"\x89PNG"
+    saved = json.loads((out / "result.json").read_text())
+    assert saved["angle_of_repose_deg"] == pytest.approx(res.angle_of_repose_deg)
+    st = np.load(out / "final_state.npz")
+    assert st["sphere_pos"].shape == (840, 3)
+
+
+def test_same_seed_same_pile():
+    a = run_repose("rubber", n_grains=30, seed=3, **dict(FAST, settle="time", t_end=0.15))
+    b = run_repose("rubber", n_grains=30, seed=3, **dict(FAST, settle="time", t_end=0.15))
+    assert a.angle_of_repose_deg == b.angle_of_repose_deg or (
+        np.isnan(a.angle_of_repose_deg) and np.isnan(b.angle_of_repose_deg))
+    assert a.simulated_s == b.simulated_s
+
+
+def test_the_model_follows_the_arguments():
+    model, pairs, g = build_repose_model("rubber", 10, seed=1,
+                                         pairs={"wheat-rubber.static_friction": 0.7},
+                                         shear_modulus=2e7)
+    assert pairs["wheat-rubber"]["static_friction"] == 0.7
+    assert pairs["wheat-steel"]["static_friction"] == 0.494  # study default
+    assert g == 2e7
+    assert len(model.templates) == 16
+    assert all(len(t.radii) == 7 for t in model.templates)
+    assert model.factories[0].total == 10
+
+
+def test_run_repose_pickles_for_process_pools():
+    fn = pickle.loads(pickle.dumps(run_repose))
+    assert fn is run_repose
+    r = ReposeResult(28.0, 0.5, 29.0, 600, 2.0, 60.0)
+    assert json.dumps(pickle.loads(pickle.dumps(r)).to_dict()) == json.dumps(r.to_dict())
+
+
+def test_bad_arguments():
+    with pytest.raises(InputError, match="valid"):
+        run_repose("glass", n_grains=10)
+    with pytest.raises(InputError, match="valid pairs"):
+        run_repose("steel", n_grains=10, pairs={"wheat-iron.restitution": 0.3})
+    with pytest.raises(InputError, match="settle"):
+        run_repose("steel", n_grains=10, settle="never")
+
+
+def test_cli_repose_json_only_on_stdout(capsys):
+    from demcal.cli.virtual import main
+
+    rc = main(["repose", "--plate", "steel", "--grains", "40", "--seed", "1",
+               "--shear-modulus", "1e6", "--settle", "energy", "--t-end", "0.6",
+               "--outlet-height-mm", "12", "--top-diameter-mm", "60", "--top-height-mm", "60",
+               "--set", "wheat-wheat.rolling_friction=0.1", "--threads", "1", "--json"])
+    assert rc == 0
+    out = capsys.readouterr()
+    d = json.loads(out.out)
+    assert d["n_grains"] == 40
+    assert d["pairs"]["wheat-wheat"]["rolling_friction"] == 0.1
+    assert "[repose steel]" in out.err  # progress went to stderr
