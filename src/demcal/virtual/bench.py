@@ -499,7 +499,9 @@ def invert_bench(
             "measured_value",
             f"{measured_value:g} is outside the readings the {prop} bracket gives: "
             f"{prop}={lo:g} reads {f_lo + measured_value:g}, {prop}={hi:g} reads "
-            f"{f_hi + measured_value:g}; widen the bracket")
+            f"{f_hi + measured_value:g}; widen the bracket, unless the reading has "
+            f"saturated (a grain that rolls or tips before it slides, or stops on the "
+            f"incline, reads the same whatever the input)")
     converged = True
     try:
         x = brentq(f, lo, hi, xtol=xtol, maxiter=max(1, max_evals - 2))
