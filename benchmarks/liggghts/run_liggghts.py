@@ -318,8 +318,12 @@ print "RESULT v2 ${{v2}}"
 # --- STL walls -----------------------------------------------------------------------
 
 
-def write_funnel_stl(workdir, resolution=96):
-    """Write cone.stl and plate.stl (metres) from demcal's own wall classes."""
+def write_funnel_stl(workdir, resolution=96, rings=1):
+    """Write cone.stl and plate.stl (metres) from demcal's own wall classes.
+
+    ``rings`` > 1 splits the cone along its axis into that many bands, so its
+    triangles are less slender (LIGGGHTS warns about "highly skewed" elements).
+    """
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
     from demcal.dem import walls
 
@@ -334,11 +338,35 @@ def write_funnel_stl(workdir, resolution=96):
     )
     h = f["plate_half_width"]
     plate = walls.RectPlate((0, 0, 0), (0, 0, 1), (1, 0, 0), (h, h))
-    walls.to_mesh(cone, resolution).save_stl(Path(workdir) / "cone.stl")
+    if rings <= 1:
+        walls.to_mesh(cone, resolution).save_stl(Path(workdir) / "cone.stl")
+    else:
+        walls.Mesh(*_banded_cone(cone, resolution, rings)).save_stl(Path(workdir) / "cone.stl")
     # LIGGGHTS rejects a plate of two huge triangles ("Mesh error ... dimensions too
     # small"); a 20 x 20 grid of 1 cm squares imports fine and bins well
     walls.Mesh(*_grid_plate(h, 20)).save_stl(Path(workdir) / "plate.stl")
     return cone, plate
+
+
+def _banded_cone(cone, resolution, rings):
+    """World triangles of a cone frustum split into ``rings`` bands along the axis."""
+    from demcal.dem.walls import quat_to_matrix
+
+    a = np.linspace(0.0, 2 * np.pi, resolution, endpoint=False)
+    t = np.linspace(0.0, 1.0, rings + 1)
+    rad = cone.radius_bottom + t * (cone.radius_top - cone.radius_bottom)
+    z = -0.5 * cone.length + t * cone.length
+    v = np.array(
+        [[r * np.cos(p), r * np.sin(p), zz] for r, zz in zip(rad, z, strict=True) for p in a]
+    )
+    faces = []
+    for k in range(rings):
+        for i in range(resolution):
+            j = (i + 1) % resolution
+            p0, p1 = k * resolution + i, k * resolution + j
+            q0, q1 = p0 + resolution, p1 + resolution
+            faces += [[p0, p1, q1], [p0, q1, q0]]
+    return v @ quat_to_matrix(cone.quat).T + cone.origin, np.array(faces)
 
 
 def _grid_plate(h, n):
@@ -493,7 +521,15 @@ run {n_steps}
 
 
 def funnel(
-    threads=1, n_grains=None, t_end=None, template=None, workdir=None, keep=False, stl_resolution=96
+    threads=1,
+    n_grains=None,
+    t_end=None,
+    template=None,
+    workdir=None,
+    keep=False,
+    stl_resolution=96,
+    cone_rings=1,
+    plate="mesh",
 ):
     """Run the issue-3 funnel reference case in LIGGGHTS; returns a dict.
 
@@ -514,7 +550,9 @@ def funnel(
     radii = np.asarray(radii, float)
     wd = _workdir(workdir, "funnel")
     wd.mkdir(parents=True, exist_ok=True)
-    write_funnel_stl(wd, stl_resolution)
+    if plate not in ("mesh", "primitive"):
+        raise ValueError(f"plate: expected 'mesh' or 'primitive', got {plate!r}")
+    write_funnel_stl(wd, stl_resolution, cone_rings)
     with open(wd / "grain.ms", "w") as fh:
         for c, r in zip(centres, radii, strict=True):
             fh.write(f"{c[0]:.9g} {c[1]:.9g} {c[2]:.9g} {r:.9g}\n")
@@ -526,6 +564,16 @@ def funnel(
     hi = (h + 0.01, h + 0.01, f["top_z"] + 0.01)
     z0, z1 = f["factory_z"]
     vx, vy, vz = f["velocity"]
+    if plate == "mesh":
+        plate_lines = (
+            "fix plate all mesh/surface file plate.stl type 2 scale 1.0\n"
+            f"fix walls all wall/gran {_MODEL} mesh n_meshes 2 meshes cone plate"
+        )
+    else:  # infinite z = 0 plane: LIGGGHTS' cheapest wall, like demcal's walls.Plane
+        plate_lines = (
+            f"fix walls all wall/gran {_MODEL} mesh n_meshes 1 meshes cone\n"
+            f"fix floor all wall/gran {_MODEL} primitive type 2 zplane 0.0"
+        )
     deck = (
         _head(lo, hi, float(radii.min()))
         + _materials()
@@ -535,8 +583,7 @@ pair_coeff * *
 timestep {dt:.6g}
 fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
 fix cone all mesh/surface file cone.stl type 2 scale 1.0
-fix plate all mesh/surface file plate.stl type 2 scale 1.0
-fix walls all wall/gran {_MODEL} mesh n_meshes 2 meshes cone plate
+{plate_lines}
 fix pts all particletemplate/multisphere {_SEEDS[0]} atom_type 1 &
     density constant {WHEAT["rho"]} nspheres {len(radii)} ntry 1000000 &
     spheres file grain.ms scale 1.0 type 1
@@ -694,6 +741,8 @@ def main(argv=None):
     p.add_argument("--t-end", type=float, default=None)
     p.add_argument("--keep", default=None, help="work directory to keep")
     p.add_argument("--compare", action="store_true", help="also run the case in demcal")
+    p.add_argument("--plate", choices=["mesh", "primitive"], default="mesh", help="funnel plate")
+    p.add_argument("--cone-rings", type=int, default=1, help="funnel cone bands along the axis")
     a = p.parse_args(argv)
     if not available():
         print("liggghts not found on PATH", file=sys.stderr)
@@ -722,7 +771,15 @@ def main(argv=None):
     else:
         print(
             json.dumps(
-                funnel(threads=a.threads, n_grains=a.n, t_end=a.t_end, workdir=a.keep), indent=1
+                funnel(
+                    threads=a.threads,
+                    n_grains=a.n,
+                    t_end=a.t_end,
+                    workdir=a.keep,
+                    plate=a.plate,
+                    cone_rings=a.cone_rings,
+                ),
+                indent=1,
             )
         )
     return 0
