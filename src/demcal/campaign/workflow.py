@@ -180,7 +180,9 @@ class Campaign:
                 if not isinstance(r, int | float) or not math.isfinite(r):
                     res = {**res, "status": "failed",
                            "error": f"response {self.study.target.response!r} missing or not "
-                                    f"finite in the test's result: {r!r}"}
+                                    f"finite in the test's result: {r!r} (the simulation ran; "
+                                    "its measurement failed, e.g. a pile too flat for the "
+                                    "flank fits; its other results are kept)"}
             self.store.finish(s.hash, res)
             self.progress.finished(s.hash, s.label, res)
             if res["status"] == "done":
