@@ -8,7 +8,7 @@ extra virtual-test options). The study file may define or refine presets in
 - ``faithful``: what the 2025 study did: 600 grains per pile, 3 replicates per design
   point, 3 validation simulations; the wheat shear modulus reduced to 1e7 Pa as in the
   reference funnel case (the study's EDEM value is not published).
-- ``quick``: the whole workflow on a 2-core machine in under half an hour: ~160 grains,
+- ``quick``: the whole workflow on a 2-core machine in under half an hour: 200 grains,
   shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step), one replicate per design
   point (validation keeps 3 so that its t-test has degrees of freedom), paths of 1 step
   back and 2 forward (one extension at most), 2 Box-Behnken centre points, and piles
@@ -39,7 +39,7 @@ BUILTIN: dict[str, Preset] = {
         name="quick",
         label="QUICK PRESET (reduced grains, shear modulus, replicates and path steps, "
         "piles stopped once settled: a demonstration of the workflow, not a calibration)",
-        n_grains=160,
+        n_grains=200,
         shear_modulus=2.0e6,
         replicates=1,
         validation_replicates=3,
