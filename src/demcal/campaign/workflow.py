@@ -490,6 +490,14 @@ class Campaign:
         if not scr_sig:
             self.decide(label, "skipped", "the group's path moved no factor; nothing to model")
             return None
+        if len(scr_sig) > 7:  # Box-Behnken designs exist for 3-7 factors
+            coef = dict(zip(path["factors"], np.abs(path["delta"]) / [
+                st.factor(i).half_range for i in path["factors"]], strict=True))
+            keep = sorted(scr_sig, key=lambda i: -coef[i])[:7]
+            self.decide(label, f"modelling the 7 strongest of {len(scr_sig)} factors: "
+                        f"{', '.join(keep)}", "Box-Behnken designs exist for 3 to 7 factors; "
+                        "the others stay at their best path step")
+            scr_sig = [i for i in scr_sig if i in keep]
         facs = [st.factor(i) for i in scr_sig]
         k = len(facs)
         hw = np.array([bb.half_width_steps * path["rate"] * f.half_range for f in facs])
