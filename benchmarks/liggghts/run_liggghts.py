@@ -162,6 +162,9 @@ def run_deck(deck: str, workdir: Path, threads: int = 1, timeout: float | None =
     if threads > 1:
         cmd = ["mpirun", "--oversubscribe", "-np", str(threads), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
+    if threads > 1 and hasattr(os, "geteuid") and os.geteuid() == 0:
+        # Open MPI refuses to start as root (containers) unless told twice
+        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(
