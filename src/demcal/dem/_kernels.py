@@ -88,12 +88,20 @@ def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
 # --- neighbour lists -----------------------------------------------------------------
 
 
-@njit(cache=True)
-def cell_sort_kernel(s_pos, cell_size, max_cells):
-    """Counting sort of spheres into a cubic grid over their bounding box.
+@njit(inline="always", cache=True)
+def _cell_hash(ix, iy, iz, mask):
+    return ((ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791)) & mask
 
-    Returns (cell_start (nc + 1), cell_sphere (ns), cell_of (ns), lo (3), dims (3), h).
-    The cell edge h >= cell_size grows if the grid would exceed max_cells.
+
+@njit(cache=True)
+def cell_sort_kernel(s_pos, cell_size):
+    """Spatial hashing of spheres into cubic cells of edge h = cell_size [m].
+
+    Cells are integer coordinates over the spheres' bounding box, hashed into M buckets
+    (a power of two >= 2 ns); a counting sort groups the spheres by bucket. Memory and
+    time do not depend on the extent of the domain, so the cells stay as small as the
+    contact range allows. Returns (bucket_start (M + 1), bucket_sphere (ns), sphere_cell
+    (ns, 3) int64, sphere_key (ns) int64 packed cell coordinates, mask = M - 1).
     """
     ns = s_pos.shape[0]
     lo = np.empty(3)
@@ -109,33 +117,57 @@ def cell_sort_kernel(s_pos, cell_size, max_cells):
             if v > hi[k]:
                 hi[k] = v
     h = cell_size
-    dims = np.empty(3, np.int64)
-    while True:
-        nc = 1
-        for k in range(3):
-            dims[k] = int((hi[k] - lo[k]) / h) + 1 if ns > 0 else 1
-            nc *= dims[k]
-        if nc <= max_cells:
-            break
-        h *= 1.26
-    cell_of = np.empty(ns, np.int64)
-    cell_start = np.zeros(nc + 1, np.int64)
+    for k in range(3):
+        while ns > 0 and (hi[k] - lo[k]) / h > 1e6:
+            h *= 2.0
+    m = 1024
+    while m < 2 * ns:
+        m *= 2
+    mask = m - 1
+    inv = 1.0 / h
+    cell = np.empty((ns, 3), np.int64)
+    key = np.empty(ns, np.int64)
+    bucket_of = np.empty(ns, np.int64)
+    start = np.zeros(m + 1, np.int64)
     for i in range(ns):
-        cx = min(int((s_pos[i, 0] - lo[0]) / h), dims[0] - 1)
-        cy = min(int((s_pos[i, 1] - lo[1]) / h), dims[1] - 1)
-        cz = min(int((s_pos[i, 2] - lo[2]) / h), dims[2] - 1)
-        c = (cz * dims[1] + cy) * dims[0] + cx
-        cell_of[i] = c
-        cell_start[c + 1] += 1
-    for c in range(nc):
-        cell_start[c + 1] += cell_start[c]
-    fill = cell_start[:-1].copy()
-    cell_sphere = np.empty(ns, np.int64)
+        ix = int((s_pos[i, 0] - lo[0]) * inv)
+        iy = int((s_pos[i, 1] - lo[1]) * inv)
+        iz = int((s_pos[i, 2] - lo[2]) * inv)
+        cell[i, 0] = ix
+        cell[i, 1] = iy
+        cell[i, 2] = iz
+        key[i] = (iz << 42) | (iy << 21) | ix
+        bk = _cell_hash(ix, iy, iz, mask)
+        bucket_of[i] = bk
+        start[bk + 1] += 1
+    for c in range(m):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(ns, np.int64)
     for i in range(ns):
-        c = cell_of[i]
-        cell_sphere[fill[c]] = i
-        fill[c] += 1
-    return cell_start, cell_sphere, cell_of, lo, dims, h
+        bk = bucket_of[i]
+        order[fill[bk]] = i
+        fill[bk] += 1
+    return start, order, cell, key, mask
+
+
+@njit(cache=True)
+def sorted_copies_kernel(order, s_pos, s_radius, s_body, s_key):
+    """Sphere data in bucket order (x, y, z, r; body; key): the search reads memory
+    contiguously instead of gathering from four arrays."""
+    ns = order.shape[0]
+    p4 = np.empty((ns, 4))
+    body = np.empty(ns, np.int64)
+    key = np.empty(ns, np.int64)
+    for m in range(ns):
+        j = order[m]
+        p4[m, 0] = s_pos[j, 0]
+        p4[m, 1] = s_pos[j, 1]
+        p4[m, 2] = s_pos[j, 2]
+        p4[m, 3] = s_radius[j]
+        body[m] = s_body[j]
+        key[m] = s_key[j]
+    return p4, body, key
 
 
 #: the 13 "forward" neighbour cells of the half stencil (each cell pair visited once)
@@ -145,42 +177,45 @@ _HALF_STENCIL = np.array(
 
 
 @njit(parallel=True, cache=True)
-def pair_candidates_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere, cell_of,
-                           dims, stencil, cand, counts):
+def pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_sphere,
+                           s_cell, s_key, mask, stencil, p4, sbody, skey, cand, counts):
     """Half-stencil search: each pair of spheres of different bodies closer than
-    r_i + r_j + skin is found exactly once, by the sphere i whose cell comes first (or
-    the lower index within one cell); cand[i, :counts[i]] are its partners. counts[i] may
-    exceed cand.shape[1] (then the caller retries with more room)."""
+    r_i + r_j + skin is found exactly once, by the sphere i whose cell comes first in
+    the stencil order (or the lower index within one cell); cand[i, :counts[i]] are its
+    partners. counts[i] may exceed cand.shape[1] (the caller retries with more room)."""
     ns = s_pos.shape[0]
-    nx, ny, nz = dims[0], dims[1], dims[2]
     cap = cand.shape[1]
     for i in prange(ns):
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
+        cx = s_cell[i, 0]
+        cy = s_cell[i, 1]
+        cz = s_cell[i, 2]
         xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
         ri = s_radius[i] + skin
         bi = s_body[i]
         n = 0
         for q in range(14):
             if q == 13:
-                cc = c
+                x = cx
+                y = cy
+                z = cz
             else:
                 x = cx + stencil[q, 0]
                 y = cy + stencil[q, 1]
                 z = cz + stencil[q, 2]
-                if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz:
+                if x < 0 or y < 0 or z < 0:
                     continue
-                cc = (z * ny + y) * nx + x
-            for m in range(cell_start[cc], cell_start[cc + 1]):
-                j = cell_sphere[m]
-                if (q == 13 and j <= i) or s_body[j] == bi:
+            key = (z << 42) | (y << 21) | x
+            bk = _cell_hash(x, y, z, mask)
+            for m in range(bucket_start[bk], bucket_start[bk + 1]):
+                if skey[m] != key or sbody[m] == bi:
                     continue
-                dx = xi - s_pos[j, 0]
-                dy = yi - s_pos[j, 1]
-                dz = zi - s_pos[j, 2]
-                rr = ri + s_radius[j]
+                j = bucket_sphere[m]
+                if q == 13 and j <= i:
+                    continue
+                dx = xi - p4[m, 0]
+                dy = yi - p4[m, 1]
+                dz = zi - p4[m, 2]
+                rr = ri + p4[m, 3]
                 if dx * dx + dy * dy + dz * dz < rr * rr:
                     if n < cap:
                         cand[i, n] = j
@@ -794,13 +829,15 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
     """Rebuild both neighbour lists; returns (status, needed). Lists untouched on overflow."""
     ns = s_pos.shape[0]
     skin = pf[PF_SKIN]
-    cell_start, cell_sphere, cell_of, lo, dims, h = cell_sort_kernel(
-        s_pos, 2.0 * pf[PF_RMAX] + skin, max(8 * ns, 4096))
+    bucket_start, bucket_sphere, s_cell, s_key, mask = cell_sort_kernel(
+        s_pos, 2.0 * pf[PF_RMAX] + skin)
+    p4, sbody, skey = sorted_copies_kernel(bucket_sphere, s_pos, s_radius, s_body, s_key)
     cap = 16
     while True:
         cand = np.empty((ns, cap), np.int32)
-        pair_candidates_kernel(s_pos, s_radius, s_body, skin, cell_start, cell_sphere,
-                               cell_of, dims, _HALF_STENCIL, cand, counts)
+        pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_sphere,
+                               s_cell, s_key, mask, _HALF_STENCIL, p4, sbody, skey, cand,
+                               counts)
         need = 0
         total = 0
         for i in range(ns):
@@ -897,11 +934,22 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     for step in range(n_steps):
         if pf[PF_T] >= t_stop - 0.5 * dt:
             return step, STATUS_STOP_TIME, 0
-        dmax2 = 0.0
+        # the two largest body displacements since the build: a pair of spheres of
+        # different bodies a, b missing from the list needs D_a + D_b >= skin, a
+        # sphere-wall pair D_a + wall displacement >= skin
+        d1 = 0.0
+        d2 = 0.0
         for b in range(nb):
-            if b_disp2[b] > dmax2:
-                dmax2 = b_disp2[b]
-        if pi[PI_FORCE_REBUILD] != 0 or math.sqrt(dmax2) + pf[PF_WALL_DISP] > 0.5 * skin:
+            v = b_disp2[b]
+            if v > d2:
+                if v > d1:
+                    d2 = d1
+                    d1 = v
+                else:
+                    d2 = v
+        d1 = math.sqrt(d1)
+        d2 = math.sqrt(d2)
+        if pi[PI_FORCE_REBUILD] != 0 or d1 + max(d2, pf[PF_WALL_DISP]) > skin:
             status, need = rebuild_kernel(
                 pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                 g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,

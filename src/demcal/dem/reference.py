@@ -95,11 +95,14 @@ def run_funnel(threads=1, t_end=None, n_grains=None, rolling_model="rvd", skin=N
             progress(s)
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     sim.run(t_end, progress=count)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     steps = sim.step_count
     return {
         "wall_s": wall,
+        "cpu_s": cpu,
         "sphere_steps_per_s": sphere_steps[0] / wall,
         "spheres": sim.state.n_spheres,
         "steps": steps,

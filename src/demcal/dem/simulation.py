@@ -81,7 +81,8 @@ class Simulation:
     dt : float [s] or None: None = 20 % of the Rayleigh step of the smallest sphere.
         A warning is issued above 40 % of it.
     skin : float [m] or None: Verlet skin of the neighbour lists (None = 0.4 x smallest
-        radius). Lists are rebuilt when a sphere (plus a wall) moved more than skin/2.
+        radius). Lists are rebuilt when the two bodies that moved most since the last build
+        moved more than skin together (or the fastest body plus the walls).
     threads : int or None: Numba threads (None = Numba's current setting).
     max_chunk_steps : int: the longest compiled call between two Python checks.
     """
@@ -117,6 +118,7 @@ class Simulation:
         self.history: list[dict] = []
         self.stop_reason = None
         self.n_removed = 0
+        self._stats = None
         self._nchunk = max(1, self.threads)
         self._init_params()
         self._init_lists()
@@ -189,7 +191,8 @@ class Simulation:
         self._f_buf = np.zeros((nc, ns, 3))
         self._t_buf = np.zeros((nc, ns, 3))
         self._r_buf = np.zeros((nc, ns, 3))
-        self._stats = np.zeros((nc, self._K.N_STAT))
+        if getattr(self, "_stats", None) is None or self._stats.shape[0] != nc:
+            self._stats = np.zeros((nc, self._K.N_STAT))  # kept: diagnostics read it
         self._counts = np.zeros(ns, np.int64)
 
     # --- bodies -------------------------------------------------------------------------
