@@ -542,7 +542,8 @@ def funnel(
     and wheat-steel pairs of the study, hertz + history + cdt rolling friction; cone
     and plate as STL meshes (``fix mesh/surface``), grains as ``fix multisphere`` clumps.
 
-    Returns dict(wall_s, cpu_s, loop_s, steps, dt, spheres, grains, sphere_steps_per_s,
+    Returns dict(wall_s, cpu_s, inserted (grains), loop_s, steps, dt, spheres and grains
+    (at the end: LIGGGHTS drops grains that leave the domain), sphere_steps_per_s,
     threads, angle_deg, height_m, base_radius_m, workdir (if kept)).
     """
     f = FUNNEL
@@ -608,9 +609,11 @@ run {n_steps}
     out, wall = run_deck(deck, wd, threads=threads)
     loops = _loop_time(out)
     loop_s, _, steps, atoms = loops[-1] if loops else (float("nan"), threads, n_steps, 0)
+    inserted = re.findall(r"a total of (\d+) particle templates", out)
     res = {
         "wall_s": wall,
         "cpu_s": run_deck.last_cpu_s,
+        "inserted": int(inserted[-1]) if inserted else 0,
         "loop_s": loop_s,
         "steps": steps,
         "dt": dt,
