@@ -163,7 +163,7 @@ def run_chunked(sim, t_end: float, chunk: float, step: Callable | None = None,
     """Advance ``sim`` to ``t_end`` [s] in chunks of ``chunk`` [s] of simulated time,
     calling ``step(sim) -> bool`` after each (True stops) and the progress line.
     Returns the simulated time reached [s]."""
-    while sim.t < t_end - 1e-12:
+    while sim.t < t_end - 0.5 * sim.dt:  # the engine stops within half a step
         sim.run(min(t_end, sim.t + chunk))
         stop = bool(step(sim)) if step is not None else False
         if progress is not None:

@@ -225,7 +225,8 @@ def run_repose(
     prog = Progress(progress, f"repose {plate}")
     t_fill = n_grains / geo.rate
     settled = False
-    while sim.t < t_end - 1e-12:
+    # the engine stops within half a step of the time asked for
+    while sim.t < t_end - 0.5 * sim.dt:
         sim.run(min(t_end, sim.t + chunk))
         d = sim.diagnostics()
         nb = int(d.get("n_bodies", 0))
