@@ -96,3 +96,11 @@ def test_cli_repose_json_only_on_stdout(capsys):
     assert d["n_grains"] == 40
     assert d["pairs"]["wheat-wheat"]["rolling_friction"] == 0.1
     assert "[repose steel]" in out.err  # progress went to stderr
+
+
+def test_run_ends_at_t_end_even_off_the_step_grid():
+    # the engine stops within half a step of the time asked for; the loop must too
+    r = run_repose("steel", n_grains=3, t_end=0.0123, shear_modulus=1e6, threads=1)
+    assert abs(r.simulated_s - 0.0123) <= r.dt_s
+    assert r.note  # three grains in flight are no pile: the angles are NaN, with a reason
+    assert np.isnan(r.angle_of_repose_deg)
