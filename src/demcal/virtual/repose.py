@@ -183,6 +183,7 @@ def run_repose(
     rolling_model: str = "standard",
     chunk: float = 0.02,
     threads: int | None = None,
+    grain=None,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
 
@@ -211,6 +212,8 @@ def run_repose(
         Time step [s]; default the engine's (20 % of the Rayleigh step).
     threads : int, optional
         Numba threads for this run (None: Numba's setting; give 1 in a process pool).
+    grain : GrainModel, optional
+        The grain (default :meth:`GrainModel.study`); its ``size_sd`` drives the sizes.
     """
     from demcal.dem import Simulation
 
@@ -220,7 +223,8 @@ def run_repose(
     geo = (geometry or FunnelGeometry()).checked()
     wall0 = time.perf_counter()
     model, resolved, g = build_repose_model(plate, n_grains, seed, pairs, shear_modulus, geo,
-                                            n_templates, rolling_model=rolling_model)
+                                            n_templates, grain=grain,
+                                            rolling_model=rolling_model)
     sim = Simulation(model, dt=dt, threads=threads)
     prog = Progress(progress, f"repose {plate}")
     t_fill = n_grains / geo.rate
