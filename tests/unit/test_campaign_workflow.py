@@ -163,3 +163,40 @@ def test_unreachable_target_is_flagged_not_extrapolated(tmp_path):
     assert all(-1 - 1e-9 <= c <= 1 + 1e-9 for c in inv["chosen_coded"])  # inside the box
     d = [d for d in r["decisions"] if d["stage"] == "inverse solve"][0]
     assert "not reachable" in d["why"] and d["numbers"]["extrapolated"] is True
+
+
+def _flat_piles(**kw):
+    r = standin_repose(**kw)
+    if kw["seed"] in (1300, 3500):  # a screening point and a Box-Behnken point
+        r["angle_of_repose_deg"] = float("nan")
+    return r
+
+
+def test_unmeasurable_points_are_dropped_recorded_and_not_recomputed(tmp_path):
+    tasks.register("flatpiles", _flat_piles, version="v1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="flatpiles"))
+    store = Store(tmp_path / "s.sqlite")
+    _, r = run(s, store, tmp_path)
+    drops = [d for d in r["decisions"] if d["what"].startswith("dropped 1 of")]
+    assert {d["stage"] for d in drops} == {"screening steel", "box-behnken steel"}
+    assert r["screening"]["steel"]["anova"]["resid"]["df"] == 4  # 11 runs - 1 - 6 factors
+    assert store.counts() == {"done": r["runs"]["total"]}
+    _, r2 = run(s, store, tmp_path)
+    assert r2["runs"]["computed"] == 0
+    write_report(r, tmp_path / "rep")  # NaN cells and points do not break the report
+
+
+def test_too_many_unmeasurable_points_stop_the_campaign(tmp_path):
+    tasks.register("nopiles", _no_piles, version="v1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="nopiles"))
+    with pytest.raises(CampaignIncomplete, match="no measurable response"):
+        run(s, Store(":memory:"), tmp_path)
+
+
+def _no_piles(**kw):
+    r = standin_repose(**kw)
+    if kw["seed"] % 200 == 0:  # every other design point
+        r["angle_of_repose_deg"] = float("nan")
+    return r

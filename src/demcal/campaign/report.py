@@ -41,6 +41,13 @@ def _save(fig, path: Path) -> bytes:
     return data
 
 
+def _nan(v):
+    """None (JSON's NaN) back to NaN, elementwise for lists."""
+    if isinstance(v, list):
+        return [_nan(x) for x in v]
+    return float("nan") if v is None else v
+
+
 def _label(result: dict, fid: str) -> str:
     for f in result["study"]["factors"]:
         if f["id"] == fid:
@@ -72,12 +79,12 @@ def fig_path(result, group, path_d, path):
     fig, ax = plt.subplots(figsize=(6, 3.6))
     x = [s["step"] for s in steps]
     for s in steps:
-        ax.plot([s["step"]] * len(s["replicates"]), s["replicates"], ".", color="0.6")
-    ax.plot(x, [s["mean"] for s in steps], "o-", label="mean response")
+        ax.plot([s["step"]] * len(s["replicates"]), _nan(s["replicates"]), ".", color="0.6")
+    ax.plot(x, [_nan(s["mean"]) for s in steps], "o-", label="mean response")
     ax.axhspan(tgt["mean"] - tgt["sd"], tgt["mean"] + tgt["sd"], color="tab:green", alpha=0.2)
     ax.axhline(tgt["mean"], color="tab:green", label=f"target {tgt['mean']:g} +/- {tgt['sd']:g}")
     b = path_d["best_index"]
-    ax.plot([x[b]], [steps[b]["mean"]], "r*", ms=14, label="best step")
+    ax.plot([x[b]], [_nan(steps[b]["mean"])], "r*", ms=14, label="best step")
     ax.set_xlabel("step along the path (0 = the starting point)")
     ax.set_ylabel(tgt["response"])
     ax.set_title(f"Steepest {'ascent' if path_d['direction'] > 0 else 'descent'}, {group} group")
@@ -88,8 +95,10 @@ def fig_path(result, group, path_d, path):
 def _surface(bbd):
     from demcal.analysis import ResponseSurface
 
+    y = np.array(_nan(bbd["response"]), dtype=float)
+    ok = np.isfinite(y)
     return ResponseSurface(terms=bbd["used_terms"]).fit(
-        np.array(bbd["coded"]), np.array(bbd["response"]), bbd["factors"]
+        np.array(bbd["coded"])[ok], y[ok], bbd["factors"]
     )
 
 
@@ -106,7 +115,7 @@ def fig_contours(result, bbd, inv, path):
         g = np.linspace(-1, 1, 101)[:, None]
         ax.plot(g[:, 0], surf.predict(g))
         ax.axhline(tgt, color="tab:green")
-        ax.plot(np.array(bbd["coded"])[:, 0], bbd["response"], "k.")
+        ax.plot(np.array(bbd["coded"])[:, 0], _nan(bbd["response"]), "k.")
         ax.set_xlabel(_label(result, bbd["factors"][0]) + " (coded)")
         return _save(fig, path)
     fig, axes = plt.subplots(1, len(pairs), figsize=(4.6 * len(pairs), 4.0), squeeze=False)
@@ -245,8 +254,9 @@ def build_sections(result, figdir: Path):
             continue
         S.append(("table", (["step", *p["keys"], "replicates", "mean", "deviation"], [
             [s["step"], *(f"{s['values'][k]:.4g}" for k in p["keys"]),
-             ", ".join(f"{v:.2f}" for v in s["replicates"]), f"{s['mean']:.3f}",
-             f"{s['mean'] - tgt['mean']:+.3f}"] for s in p["steps"]
+             ", ".join(_g(v, ".2f") for v in s["replicates"]), _g(s["mean"], ".3f"),
+             "" if s["mean"] is None else f"{s['mean'] - tgt['mean']:+.3f}"]
+            for s in p["steps"]
         ])))
         S.append(("fig", (f"path_{group}", fig_path, (result, group, p))))
     bbd = result.get("box_behnken")
@@ -254,7 +264,7 @@ def build_sections(result, figdir: Path):
     if bbd:
         S.append(("h2", f"Response surface ({bbd['kind']})"))
         S.append(("table", (["run", *bbd["keys"], "response"], [
-            [j + 1, *(f"{v:.4g}" for v in row), f"{y:.3f}"]
+            [j + 1, *(f"{v:.4g}" for v in row), _g(y, ".3f") or "not measurable"]
             for j, (row, y) in enumerate(zip(bbd["natural"], bbd["response"], strict=True))
         ])))
         for which in ("full", "reduced"):

@@ -658,6 +658,7 @@ class Study:
     stages: Stages
     replicates: int = 3
     alpha: float = 0.05
+    max_missing: float = 0.25
     seeds: Seeds = field(default_factory=Seeds)
     presets: dict[str, Preset] = field(default_factory=dict)
     preset: str = "faithful"
@@ -695,7 +696,8 @@ class Study:
             "bench": {k: b.to_dict() for k, b in self.bench.items()},
             "virtual_test": self.virtual_test.to_dict(),
             "target": self.target.to_dict(),
-            "design": {"replicates": self.replicates, "alpha": self.alpha},
+            "design": {"replicates": self.replicates, "alpha": self.alpha,
+                       "max_missing": self.max_missing},
             "factors": [f.to_dict() for f in self.factors],
             "stages": self.stages.to_dict(),
             "seeds": self.seeds.to_dict(),
@@ -744,7 +746,7 @@ class Study:
                 raise InputError(f"factors[{i}]", f"{f.key} is already a factor")
 
         design = d.get("design", {})
-        _take(design, "design", {"replicates", "alpha"})
+        _take(design, "design", {"replicates", "alpha", "max_missing"})
         if "target" not in d:
             raise InputError("target", "missing (required): the measured response to match")
         stages = Stages.from_dict(_req(d, "stages", ""), ids, set(materials))
@@ -768,6 +770,8 @@ class Study:
             factors=factors,
             stages=stages,
             replicates=_int(design, "replicates", "design", 3, lo=1),
+            max_missing=_num(design, "max_missing", "design", 0.25, lo=0.0, hi=1.0,
+                             hi_open=True),
             alpha=_num(design, "alpha", "design", 0.05, lo=0.0, hi=1.0, lo_open=True,
                        hi_open=True),
             seeds=Seeds.from_dict(d.get("seeds", {})),

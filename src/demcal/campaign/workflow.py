@@ -177,12 +177,16 @@ class Campaign:
             if res["status"] == "done":
                 resp = res["responses"] or {}
                 r = resp.get(self.study.target.response)
-                if not isinstance(r, int | float) or not math.isfinite(r):
+                if r is None or (isinstance(r, int | float) and not math.isfinite(r)):
+                    # the simulation finished but its response could not be measured (e.g. a
+                    # pile too flat for the flank fits): kept as done, never recomputed for
+                    # the same inputs; the stage drops the point and records it
+                    res = {**res, "error": f"no measurable {self.study.target.response} "
+                                           f"({r!r})"}
+                elif not isinstance(r, int | float):
                     res = {**res, "status": "failed",
-                           "error": f"response {self.study.target.response!r} missing or not "
-                                    f"finite in the test's result: {r!r} (the simulation ran; "
-                                    "its measurement failed, e.g. a pile too flat for the "
-                                    "flank fits; its other results are kept)"}
+                           "error": f"response {self.study.target.response!r} is not a "
+                                    f"number: {r!r}"}
             self.store.finish(s.hash, res)
             self.progress.finished(s.hash, s.label, res)
             if res["status"] == "done":
@@ -200,7 +204,41 @@ class Campaign:
         return [out[s.hash] for s in specs]
 
     def y(self, responses: list[dict]) -> np.ndarray:
-        return np.array([float(r[self.study.target.response]) for r in responses])
+        """Responses as floats; NaN where the test could not measure one."""
+        key = self.study.target.response
+        return np.array([np.nan if r.get(key) is None else float(r[key]) for r in responses])
+
+    def means(self, label: str, reps: np.ndarray, names: list[str], min_left: int) -> tuple:
+        """Mean of the finite replicates per design point, and the points kept.
+
+        A point without a finite replicate is dropped and the drop recorded; more than
+        ``max_missing`` of the points missing, or fewer than ``min_left`` left, stops the
+        campaign (the analysis would not be worth reading).
+        """
+        ok = np.isfinite(reps)
+        keep = ok.any(axis=1)
+        with np.errstate(invalid="ignore"):
+            m = np.where(keep, np.nansum(np.where(ok, reps, 0.0), axis=1)
+                         / np.maximum(ok.sum(axis=1), 1), np.nan)
+        lost = [n for n, k in zip(names, keep, strict=True) if not k]
+        partial = int((ok.any(axis=1) & ~ok.all(axis=1)).sum())
+        if lost or partial:
+            frac = len(lost) / len(names)
+            self.decide(
+                label,
+                f"dropped {len(lost)} of {len(names)} design points without a measurable "
+                f"response ({', '.join(lost) or 'none'}); {partial} averaged over fewer "
+                "replicates",
+                "the virtual test returned no value there (NaN); the analysis uses the rest",
+                dropped=lost, fraction=frac,
+            )
+            if frac > self.study.max_missing or int(keep.sum()) < min_left:
+                raise CampaignIncomplete(
+                    f"{label}: {len(lost)} of {len(names)} design points have no measurable "
+                    f"response (more than design.max_missing = {self.study.max_missing:g}, or "
+                    f"fewer than {min_left} left); the virtual test cannot measure these piles"
+                )
+        return m, keep
 
     # ------------------------------------------------------------------ planning
     def _planned(self, after: str) -> int:
@@ -296,9 +334,10 @@ class Campaign:
         for g in st.stages.screening:
             facs, D, X, idx = plan[g.group]
             reps = yall[idx].reshape(len(D), R)
-            y = reps.mean(axis=1)
             names = [f.id for f in facs]
-            sr = screening_anova(D, y, names)
+            y, keep = self.means(f"screening {g.group}", reps,
+                                 [f"pb{j + 1}" for j in range(len(D))], len(facs) + 2)
+            sr = screening_anova(D[keep], y[keep], names)
             sig = sr.significant(st.alpha)
             tab = sr.table
             if sig:
@@ -392,7 +431,10 @@ class Campaign:
         # response when the surface is curved, nor once other groups moved factors)
         p0 = [0, {f.key: float(c) for f, c in zip(mf, center, strict=True)}, None]
         simulate([p0])
-        y0 = float(p0[2].mean())
+        y0 = _fmean(p0[2])
+        if not np.isfinite(y0):
+            raise CampaignIncomplete(f"{label}: the current point has no measurable response, "
+                                     "so the path has no direction")
         sign = 1 if y0 < tgt else -1
         n = sa.steps_back + sa.steps_forward + 1
         path = steepest_ascent_path(coefs, center, halfr, n, sign=sign, rate=sa.step,
@@ -427,8 +469,9 @@ class Campaign:
         points = sorted([p0, *others], key=lambda p: p[0])
         extra = 0
         while True:
-            means = np.array([p[2].mean() for p in points])
-            b = select_step(means, tgt)
+            means = np.array([_fmean(p[2]) for p in points])
+            fin = np.flatnonzero(np.isfinite(means))
+            b = int(fin[select_step(means[fin], tgt)])
             if len(points) < 2 or extra >= sa.max_extra_steps or 0 < b < len(points) - 1:
                 break
             nb, way = (b - 1, 1) if b == len(points) - 1 else (1, -1)
@@ -473,7 +516,7 @@ class Campaign:
             "keys": [f.key for f in mf], "direction": sign, "rate": sa.step,
             "delta": delta.tolist(), "predicted_at_start": pred, "simulated_at_start": y0,
             "steps": [{"step": p[0], "values": p[1], "replicates": p[2].tolist(),
-                       "mean": float(p[2].mean())} for p in points],
+                       "mean": _fmean(p[2])} for p in points],
             "best": best_step, "best_index": b, "dropped": dropped, "extra_steps": extra,
             "hashes": hashes,
         }
@@ -537,9 +580,10 @@ class Campaign:
                 specs.append(self.spec(f"bbd-{bb.group}", f"bbd{j + 1}", r, seed, g.plate,
                                        params))
         y = self.y(self.run_batch(label, specs, self._planned("box_behnken"))).reshape(-1, R)
-        ym = y.mean(axis=1)
         names = [f.id for f in facs]
-        full = ResponseSurface(model="quadratic").fit(D, ym, names)
+        n_terms = 1 + 2 * k + k * (k - 1) // 2
+        ym, keep = self.means(label, y, [f"bbd{j + 1}" for j in range(len(D))], n_terms + 1)
+        full = ResponseSurface(model="quadratic").fit(D[keep], ym[keep], names)
         reduced = full.reduce(st.alpha)
         use, why = (reduced, "reduced by hierarchical backward elimination at alpha") \
             if bb.model == "reduced" else (full, "the study file asks for the full model")
@@ -640,9 +684,17 @@ class Campaign:
                 specs.append(self.spec(f"validation-{plate}", "calibrated", r, seed, plate,
                                        dict(current), picture=True))
         resp = self.run_batch("validation", specs, 0)
-        y = self.y(resp).reshape(len(v.plates), v.replicates)
+        yall = self.y(resp).reshape(len(v.plates), v.replicates)
         out = {}
         for pi, plate in enumerate(v.plates):
+            y = {pi: yall[pi][np.isfinite(yall[pi])]}
+            if len(y[pi]) < v.replicates:
+                self.decide(f"validation {plate}",
+                            f"dropped {v.replicates - len(y[pi])} replicate(s) without a "
+                            "measurable response", "the virtual test returned no value (NaN)")
+            if len(y[pi]) < 2:
+                raise CampaignIncomplete(f"validation {plate}: fewer than 2 measurable "
+                                         "replicates; no test is possible")
             cmp = compare_to_measurement(y[pi], st.target.mean, st.target.sd, st.target.n,
                                          margin=v.equivalence_margin, alpha=st.alpha)
             pictures = [p for r in resp[pi * v.replicates:(pi + 1) * v.replicates]
@@ -652,7 +704,7 @@ class Campaign:
                           "hashes": [s.hash for s in specs[pi * v.replicates:
                                                            (pi + 1) * v.replicates]]}
             self.decide(f"validation {plate}",
-                        f"mean {np.mean(y[pi]):.3f} (n = {v.replicates}) vs measured "
+                        f"mean {np.mean(y[pi]):.3f} (n = {len(y[pi])}) vs measured "
                         f"{st.target.mean:g} +/- {st.target.sd:g}", cmp["verdict"],
                         sample=y[pi].tolist())
         return out
@@ -674,6 +726,13 @@ class Campaign:
                 row[f"{prop}_source"] = src
             rows.append(row)
         return rows
+
+
+def _fmean(a) -> float:
+    """Mean of the finite values (NaN if none)."""
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else float("nan")
 
 
 def plan(study: Study, preset: str | None = None) -> dict:
