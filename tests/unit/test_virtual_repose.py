@@ -13,7 +13,8 @@ from demcal.virtual.repose import FunnelGeometry, ReposeResult, build_repose_mod
 # a smaller funnel, lower over a 40 mm plate (the excess falls off): a heap in seconds
 SMALL = FunnelGeometry(outlet_height=0.025, top_diameter=0.06, top_height=0.07,
                        plate_size=(0.04, 0.04))
-FAST = dict(shear_modulus=1e6, settle="energy", t_end=1.0, geometry=SMALL, threads=1)
+FAST = dict(shear_modulus=1e6, settle="energy", t_end=1.0, ke_per_grain=1e-9, geometry=SMALL,
+            threads=1)
 
 
 @pytest.fixture(scope="module")

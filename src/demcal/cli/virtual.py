@@ -59,8 +59,8 @@ def main(argv: list[str]) -> int:
     r.add_argument("--settle", choices=("time", "energy"), default="time",
                    help="time: run to --t-end; energy: stop once settled (KE gate)")
     r.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2.0)")
-    r.add_argument("--ke-per-grain", type=float, default=1e-9,
-                   help="kinetic-energy gate per grain [J] (default 1e-9)")
+    r.add_argument("--ke-per-grain", type=float, default=1e-11,
+                   help="kinetic-energy gate per grain [J] (default 1e-11)")
     r.add_argument("--out-dir", help="write pile.png, result.json, final_state.npz here")
     r.add_argument("--threads", type=int, default=None)
     g = r.add_argument_group("funnel geometry (defaults: docs/virtual_lab.md)")

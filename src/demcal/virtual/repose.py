@@ -176,7 +176,7 @@ def run_repose(
     progress=None,
     out_dir: str | None = None,
     t_end: float = 2.0,
-    ke_per_grain: float = 1e-9,
+    ke_per_grain: float = 1e-11,
     geometry: FunnelGeometry | None = None,
     dt: float | None = None,
     n_templates: int = 16,
@@ -202,6 +202,9 @@ def run_repose(
     settle : {"time", "energy"}
         ``"time"``: run to ``t_end``; ``"energy"``: stop once all grains exist and the
         mean kinetic energy per grain is below ``ke_per_grain`` [J] (at most ``t_end``).
+        The default 1e-11 J (a grain at ~0.6 mm/s) is met at about 1.2 s in the
+        study's test; 1e-9 J stopped at ~1.0 s while the pile was still relaxing (its
+        silhouette angle then read 7 deg low).
     progress : None, True or callable(dict)
         Progress (simulated time, grains, kinetic energy) to stderr (True) or a callback.
     out_dir : str, optional
