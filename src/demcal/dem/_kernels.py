@@ -272,7 +272,24 @@ def _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat, x, y, z):
     o = g_origin[g]
     q = g_quat[g]
     lx, ly, lz = geo.to_local(o, q, x, y, z)
-    cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point(w_kind[w], w_geom[w], lx, ly, lz)
+    kind = w_kind[w]
+    row = w_geom[w]
+    # dispatch to the inline laws here: a call to the non-inline ``geo.closest_point``
+    # passes an array view (reference counting) and costs ~2x the geometry itself
+    if kind == geo.KIND_PLANE:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_plane(row, lx, ly, lz)
+    elif kind == geo.KIND_RECT:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_rect(row, lx, ly, lz)
+    elif kind == geo.KIND_DISC:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_disc(row, lx, ly, lz)
+    elif kind == geo.KIND_CYLINDER:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_cylinder(row, lx, ly, lz)
+    elif kind == geo.KIND_CONE:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_cone(row, lx, ly, lz)
+    elif kind == geo.KIND_TRIANGLE:
+        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_triangle(row, lx, ly, lz)
+    else:
+        cx, cy, cz, nx, ny, nz, dist, feat = lx, ly, lz, 0.0, 0.0, 1.0, math.inf, 0
     cx, cy, cz = geo.to_world(o, q, cx, cy, cz)
     nx, ny, nz = geo.rotate_to_world(q, nx, ny, nz)
     return cx, cy, cz, nx, ny, nz, dist, feat
@@ -280,8 +297,9 @@ def _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat, x, y, z):
 
 @njit(parallel=True, cache=True)
 def wall_candidates_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin, g_quat,
-                           cand, counts):
-    """cand[i, :counts[i]] = wall primitives within r_i + skin of sphere i."""
+                           cand, gap, counts):
+    """cand[i, :counts[i]] = wall primitives within r_i + skin of sphere i; gap = the
+    surface gap dist - r_i [m] at the build."""
     ns = s_pos.shape[0]
     nw = w_kind.shape[0]
     cap = cand.shape[1]
@@ -294,13 +312,14 @@ def wall_candidates_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_ori
             if dist < lim:
                 if n < cap:
                     cand[i, n] = w
+                    gap[i, n] = dist - s_radius[i]
                 n += 1
         counts[i] = n
 
 
 @njit(parallel=True, cache=True)
-def wall_fill_kernel(cand, counts, wrow, old_row, old_nbr, old_hist, old_touch, n_old,
-                     old_of_new, wnbr, whist, wtouch):
+def wall_fill_kernel(cand, gap, counts, wrow, old_row, old_nbr, old_hist, old_touch, n_old,
+                     old_of_new, wnbr, whist, wtouch, wgap):
     """Fill the sphere-wall list and carry the history (wall indices never change)."""
     ns = counts.shape[0]
     for i in prange(ns):
@@ -309,6 +328,7 @@ def wall_fill_kernel(cand, counts, wrow, old_row, old_nbr, old_hist, old_touch, 
         for m in range(counts[i]):
             w = cand[i, m]
             wnbr[k] = w
+            wgap[k] = gap[i, m]
             for q in range(6):
                 whist[k, q] = 0.0
             wtouch[k] = 0
@@ -354,7 +374,8 @@ def _balance_chunks(row, nchunk, chunk):
 
 
 @njit(parallel=True, cache=True)
-def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos, s_vel, s_arm,
+def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, slack,
+                 s_pos, s_vel, s_arm,
                  s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
                  w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
                  e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
@@ -378,6 +399,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos,
         ncontact = 0
         nwall = 0
         for i in range(lo, chunk[c + 1]):
+            nhit = ncontact + nwall
             xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
             ri = s_radius[i]
             mi = s_material[i]
@@ -513,6 +535,8 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos,
                 t_buf[c, j, 1] += tjy
                 t_buf[c, j, 2] += tjz
             for k in range(wrow[i], wrow[i + 1]):
+                if wgap[k] > slack and not wtouch[k]:
+                    continue  # it cannot have closed its build-time gap yet
                 w = wnbr[k]
                 cx, cy, cz, nx, ny, nz, dist, feat = _wall_distance(
                     w, w_kind, w_geom, w_group, g_origin, g_quat, xi, yi, zi)
@@ -589,6 +613,8 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos,
                         tix += ux
                         tiy += uy
                         tiz += uz
+            if nhit == ncontact + nwall:
+                continue  # no contact of sphere i: nothing to add (most spheres in flight)
             f_buf[c, i, 0] += fix
             f_buf[c, i, 1] += fiy
             f_buf[c, i, 2] += fiz
@@ -642,11 +668,25 @@ def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_co
 
     x_s = X + R(q) l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
     """
-    q = b_quat[b]
-    lx, ly, lz = geo.quat_rotate_inv(q, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
-    wx, wy, wz = geo.quat_rotate(
-        q, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2]
-    )
+    # rotation matrix once per body: a matrix-vector product is half the work of a
+    # quaternion rotation, and it is applied to the momentum and every sphere
+    w0, qx, qy, qz = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - w0 * qz)
+    r02 = 2.0 * (qx * qz + w0 * qy)
+    r10 = 2.0 * (qx * qy + w0 * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - w0 * qx)
+    r20 = 2.0 * (qx * qz - w0 * qy)
+    r21 = 2.0 * (qy * qz + w0 * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    am0, am1, am2 = b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2]
+    lx = (r00 * am0 + r10 * am1 + r20 * am2) / b_inertia[b, 0]
+    ly = (r01 * am0 + r11 * am1 + r21 * am2) / b_inertia[b, 1]
+    lz = (r02 * am0 + r12 * am1 + r22 * am2) / b_inertia[b, 2]
+    wx = r00 * lx + r01 * ly + r02 * lz
+    wy = r10 * lx + r11 * ly + r12 * lz
+    wz = r20 * lx + r21 * ly + r22 * lz
     b_omega[b, 0] = wx
     b_omega[b, 1] = wy
     b_omega[b, 2] = wz
@@ -654,7 +694,10 @@ def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_co
     vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
     dmax = 0.0
     for s in range(b_first[b], b_first[b] + b_count[b]):
-        ax, ay, az = geo.quat_rotate(q, s_local[s, 0], s_local[s, 1], s_local[s, 2])
+        l0, l1, l2 = s_local[s, 0], s_local[s, 1], s_local[s, 2]
+        ax = r00 * l0 + r01 * l1 + r02 * l2
+        ay = r10 * l0 + r11 * l1 + r12 * l2
+        az = r20 * l0 + r21 * l1 + r22 * l2
         s_arm[s, 0] = ax
         s_arm[s, 1] = ay
         s_arm[s, 2] = az
@@ -745,10 +788,10 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
         b_torque[b, 2] = tz + rz
         if b_fixed[b]:
             continue
-        m = b_mass[b]
-        vx = b_vel[b, 0] + dt * (fx / m + gx)
-        vy = b_vel[b, 1] + dt * (fy / m + gy)
-        vz = b_vel[b, 2] + dt * (fz / m + gz)
+        dtm = dt / b_mass[b]
+        vx = b_vel[b, 0] + dtm * fx + dt * gx
+        vy = b_vel[b, 1] + dtm * fy + dt * gy
+        vz = b_vel[b, 2] + dtm * fz + dt * gz
         b_vel[b, 0] = vx
         b_vel[b, 1] = vy
         b_vel[b, 2] = vz
@@ -763,6 +806,9 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
         q0, q1, q2, q3 = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
         qq = (q0, q1, q2, q3)
         i0, i1, i2 = b_inertia[b, 0], b_inertia[b, 1], b_inertia[b, 2]
+        k0 = 1.0 / i0
+        k1 = 1.0 / i1
+        k2 = 1.0 / i2
         # body frame: angular momentum after the other torques
         p0, p1, p2 = geo.quat_rotate_inv(qq, b_angmom[b, 0] + dt * tx, b_angmom[b, 1] + dt * ty,
                                          b_angmom[b, 2] + dt * tz)
@@ -771,8 +817,8 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
             # u: the direction the resistance opposes (-T_r / |T_r|)
             u0, u1, u2 = geo.quat_rotate_inv(qq, -rx / rn, -ry / rn, -rz / rn)
             j0, j1, j2 = geo.quat_rotate_inv(qq, dt * rx, dt * ry, dt * rz)
-            a = u0 * p0 / i0 + u1 * p1 / i1 + u2 * p2 / i2
-            bb = u0 * j0 / i0 + u1 * j1 / i1 + u2 * j2 / i2
+            a = u0 * p0 * k0 + u1 * p1 * k1 + u2 * p2 * k2
+            bb = u0 * j0 * k0 + u1 * j1 * k1 + u2 * j2 * k2
             lam = 1.0
             if a <= 0.0:
                 lam = 0.0
@@ -783,23 +829,21 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
             p2 += lam * j2
         if i0 == i1 and i1 == i2:
             # spherical top: exact rotation about the constant omega
-            wx, wy, wz = geo.quat_rotate(qq, p0 / i0, p1 / i0, p2 / i0)
+            wx, wy, wz = geo.quat_rotate(qq, p0 * k0, p1 * k0, p2 * k0)
             wn = math.sqrt(wx * wx + wy * wy + wz * wz)
             if wn > 0.0:
                 ch, sh = _cos_sin(0.5 * wn * dt)
                 sh /= wn
                 q0, q1, q2, q3 = _quat_mul(ch, wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
         else:
-            h = 0.5 * dt
-            for ax in (0, 1, 2, 1, 0):
-                if ax == 0:
-                    th = h * p0 / i0
-                elif ax == 1:
-                    th = h * p1 / i1
-                else:
-                    th = dt * p2 / i2
-                q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(ax, th, q0, q1, q2, q3,
-                                                               p0, p1, p2)
+            h0 = 0.5 * dt * k0
+            h1 = 0.5 * dt * k1
+            h2 = dt * k2
+            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
+            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
+            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(2, h2 * p2, q0, q1, q2, q3, p0, p1, p2)
+            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
+            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
         qn = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         q0 *= qn
         q1 *= qn
@@ -825,7 +869,7 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
 def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                    g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
                    wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk,
-                   counts):
+                   counts, wgap):
     """Rebuild both neighbour lists; returns (status, needed). Lists untouched on overflow."""
     ns = s_pos.shape[0]
     skin = pf[PF_SKIN]
@@ -852,8 +896,9 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
     wcap = 4
     while True:
         wcand = np.empty((ns, wcap), np.int32)
+        wgap_c = np.empty((ns, wcap))
         wall_candidates_kernel(s_pos, s_radius, skin, w_kind, w_geom, w_group, g_origin,
-                               g_quat, wcand, wall_counts)
+                               g_quat, wcand, wgap_c, wall_counts)
         need = 0
         wtotal = 0
         for i in range(ns):
@@ -883,8 +928,8 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
     pair_fill_kernel(cand, counts, row, o_row, o_nbr, o_hist, o_touch, n_old, old_of_new,
                      nbr, hist, touch)
     _prefix(wall_counts, wrow)
-    wall_fill_kernel(wcand, wall_counts, wrow, ow_row, ow_nbr, ow_hist, ow_touch, n_old,
-                     old_of_new, wnbr, whist, wtouch)
+    wall_fill_kernel(wcand, wgap_c, wall_counts, wrow, ow_row, ow_nbr, ow_hist, ow_touch, n_old,
+                     old_of_new, wnbr, whist, wtouch, wgap)
     for i in range(ns):
         old_of_new[i] = i
         s_ref[i, 0] = s_pos[i, 0]
@@ -907,7 +952,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     force, torque, disp2); spheres = (body, material, local, radius, pos, vel, arm, ref,
     old_of_new); walls = (kind, geom, material, group, origin, quat, pivot, vel, omega,
     motion, angle, extent); lists = (row, nbr, hist, touch, o_row, o_nbr, o_hist,
-    o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk);
+    o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap);
     work = (f_buf, t_buf, r_buf, stats, counts).
     """
     e_star, g_star, damp, mu_s, mu_r = tables
@@ -917,7 +962,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     (w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_pivot, g_vel, g_omega,
      g_motion, g_angle, g_extent) = walls
     (row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch, wrow, wnbr, whist, wtouch,
-     ow_row, ow_nbr, ow_hist, ow_touch, chunk) = lists
+     ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap) = lists
     f_buf, t_buf, r_buf, stats, counts = work
     dt = pf[PF_DT]
     skin = pf[PF_SKIN]
@@ -953,12 +998,17 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
             status, need = rebuild_kernel(
                 pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                 g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
-                wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, counts)
+                wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, counts,
+                wgap)
             if status != STATUS_OK:
                 return step, status, need
-        force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, s_pos, s_vel,
-                     s_arm, s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind,
-                     w_geom, w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
+            slack = 0.0
+        else:
+            slack = d1 + pf[PF_WALL_DISP]
+        force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, slack,
+                     s_pos, s_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
+                     b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
+                     g_pivot, g_omega,
                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
                      f_buf, t_buf, r_buf, stats)
         ov = 0.0

@@ -80,7 +80,7 @@ class Simulation:
     model : Model from :meth:`ModelBuilder.finalize`
     dt : float [s] or None: None = 20 % of the Rayleigh step of the smallest sphere.
         A warning is issued above 40 % of it.
-    skin : float [m] or None: Verlet skin of the neighbour lists (None = 0.4 x smallest
+    skin : float [m] or None: Verlet skin of the neighbour lists (None = 0.7 x smallest
         radius). Lists are rebuilt when the two bodies that moved most since the last build
         moved more than skin together (or the fastest body plus the walls).
     threads : int or None: Numba threads (None = Numba's current setting).
@@ -108,7 +108,7 @@ class Simulation:
                 "unstable", RuntimeWarning, stacklevel=2)
         r_min = model.min_sphere_radius()
         if skin is None:
-            skin = 0.4 * r_min if math.isfinite(r_min) else 1e-3
+            skin = 0.7 * r_min if math.isfinite(r_min) else 1e-3
         self.skin = check_range("skin", skin, 0.0, None, lo_open=True)
         self.threads = configure_threading(threads)
         self.max_chunk_steps = int(max_chunk_steps)
@@ -184,6 +184,7 @@ class Simulation:
             grow(f"_{p}wnbr" if p == "" else "_ow_nbr", wcap, np.int32)
             grow(f"_{p}whist" if p == "" else "_ow_hist", (wcap, 6), np.float64)
             grow(f"_{p}wtouch" if p == "" else "_ow_touch", wcap, np.uint8)
+        grow("_wgap", wcap, np.float64)
 
     def _alloc_work(self):
         ns = self.state.n_spheres
@@ -346,7 +347,7 @@ class Simulation:
         lists = (self._row, self._nbr, self._hist, self._touch, self._o_row, self._o_nbr,
                  self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
                  self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
-                 self._chunk)
+                 self._chunk, self._wgap)
         work = (self._f_buf, self._t_buf, self._r_buf, self._stats, self._counts)
         del K
         return bodies, spheres, walls, lists, work
