@@ -179,3 +179,29 @@ def test_remove_on_leave_and_diagnostics():
     assert len(sim.history) >= 10
     assert d["kinetic_translational"] == pytest.approx(
         0.5 * sim.state.body_mass[0] * (9.81 * sim.t) ** 2, rel=1e-3)
+
+
+def test_bench_cli_json(capsys):
+    """``demcal bench funnel --json`` prints one JSON object with the documented keys."""
+    import json
+
+    from demcal.cli.bench import main
+
+    assert main(["funnel", "--t-end", "0.03", "--grains", "3", "--threads", "1", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for k in ("wall_s", "sphere_steps_per_s", "spheres", "steps", "threads"):
+        assert k in r
+    assert r["threads"] == 1 and r["spheres"] == 21 and r["steps"] > 4000
+
+
+def test_spheres_of_one_body_never_touch():
+    """The overlapping spheres of a grain exert no force on each other: 0 N exactly."""
+    from _helpers import GRAIN_CENTRES, GRAIN_RADII
+
+    b = builder()
+    t = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+    b.add_body(t, (0, 0, 0), omega=(3.0, 5.0, 1.0))
+    sim = Simulation(b.finalize())
+    sim.run(100 * sim.dt)
+    assert np.all(sim.state.body_force == 0.0) and np.all(sim.state.body_torque == 0.0)
+    assert sim._row[-1] == 0  # no pair in the list
