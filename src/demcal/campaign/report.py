@@ -212,7 +212,9 @@ def build_sections(result, figdir: Path):
         ["study", st["name"]],
         ["particle", st["particle"]],
         ["virtual test", f"{st['virtual_test']['name']} ({st['virtual_test']['n_grains']} "
-                         f"grains, shear modulus {st['virtual_test'].get('shear_modulus')})"],
+                         f"grains, {st['particle']} shear modulus "
+                         f"{_g(st['virtual_test'].get('shear_modulus'), '.3g') or 'default'} Pa, "
+                         f"options {st['virtual_test'].get('options') or {}})"],
         ["target", f"{tgt['response']} = {tgt['mean']:g} +/- {tgt['sd']:g} (n = {tgt['n']})"],
         ["preset", pre["name"]],
         ["replicates per design point", st["replicates"]],
