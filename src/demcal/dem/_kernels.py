@@ -20,7 +20,16 @@ Data layout (struct of arrays, float64 SI units, bodies contiguous in sphere ord
   with the half stencil): ``row (ns + 1)``,
   ``nbr (cap)`` int32, ``hist (cap, 6)`` tangential spring [m] and rolling angle [rad]
   per slot; ``touch (cap)`` uint8, 1 while the slot is in contact. Wall list likewise
-  (``wrow, wnbr, whist, wtouch``) with wall primitive indices.
+  (``wrow, wnbr, whist, wtouch``) with wall primitive indices and ``wgap`` the surface
+  gap at the build (a slot whose gap exceeds the distance moved since is skipped).
+- history is carried to the new list at every rebuild, through ``old_of_new`` when
+  bodies were inserted or deleted (pairs found in the other order get the negated
+  history).
+
+Parallelism (Numba prange, two parallel regions per step): the force kernel splits the
+sphere rows into chunks of equal slot counts; chunk c adds into its own force buffer,
+so no atomics; the integrator gathers the buffers per body, zeroes them, advances the
+body and computes the sphere kinematics of the next step.
 
 Time integration (per step, leapfrog/velocity-Verlet equivalent):
 forces from x_n, v_{n-1/2}; v_{n+1/2} = v_{n-1/2} + dt F/m; x_{n+1} = x_n + dt v_{n+1/2};
