@@ -93,10 +93,13 @@ class DaskExecutor:
         self._cluster = None
         if address == "local":
             n = int(workers or default_workers())
-            os.environ["NUMBA_NUM_THREADS"] = "1"  # inherited by the worker processes
+            # One thread per simulation, set in the workers' own environment. Never in
+            # this process: Numba refuses a changed NUMBA_NUM_THREADS once its thread pool
+            # runs, so mutating os.environ here breaks every later compile in the caller.
+            extra = {"env": {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}} if processes else {}
             self._cluster = LocalCluster(
                 n_workers=n, threads_per_worker=1, processes=processes,
-                dashboard_address=None, silence_logs=40,
+                dashboard_address=None, silence_logs=40, **extra,
             )
             self._client = Client(self._cluster)
         else:
