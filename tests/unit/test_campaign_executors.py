@@ -82,3 +82,14 @@ def test_dask_by_scheduler_address():
         finally:
             ex.shutdown()
     assert got == {standin_repose(seed=i)["angle_of_repose_deg"] for i in range(3)}
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_dask_worker_processes_get_one_thread_and_the_caller_is_untouched():
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    ex = DaskExecutor("local", workers=1, processes=True)
+    try:
+        assert ex.submit(os.getenv, "NUMBA_NUM_THREADS").result() == "1"
+    finally:
+        ex.shutdown()
+    assert os.environ.get("NUMBA_NUM_THREADS") == before

@@ -75,6 +75,28 @@ class LocalExecutor:
         self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
+def _one_thread_plugin_class():
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class OneThread(WorkerPlugin):
+        """Sets NUMBA_NUM_THREADS=1 in each worker process before its first simulation
+        (and never in the caller's process: Numba refuses a changed value once its
+        thread pool runs)."""
+
+        def setup(self, worker):
+            import sys
+
+            if "numba" not in sys.modules:
+                os.environ["NUMBA_NUM_THREADS"] = "1"
+                os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+    return OneThread
+
+
+def _OneThreadPerWorker():
+    return _one_thread_plugin_class()()
+
+
 class DaskExecutor:
     """Dask distributed: ``address`` of a running scheduler, or ``"local"``.
 
@@ -104,6 +126,8 @@ class DaskExecutor:
             self._client = Client(self._cluster)
         else:
             self._client = Client(address)
+        if address != "local" or processes:
+            self._client.register_plugin(_OneThreadPerWorker(), name="demcal-one-thread")
         info = self._client.scheduler_info()
         self.workers = max(
             1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
