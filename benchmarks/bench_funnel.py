@@ -7,6 +7,13 @@ then prints wall times, sphere-steps/s and the ratio LIGGGHTS / demcal.
     python benchmarks/bench_funnel.py [--t-end 2.0] [--threads 1 2] [--no-liggghts] [--json]
 
 On a shared machine repeat and compare ratios; LIGGGHTS' cpu_s is printed too.
+
+Measured 2026-12-13 on the project's 2-core AMD EPYC machine (load ~1.5 from other
+work), full case (281232 steps, 4144 spheres at the end), rolling model rvd (= cdt):
+demcal 1 thread 78.9 s wall (12.6e6 sphere-steps/s), 2 threads 59.8 s (16.6e6);
+LIGGGHTS 3.8 (1 process, same window) 194.9 s -> ratio 2.5 (1 thread), 3.3 (2 threads).
+Under heavy load (6-8 on 2 cores) the 2-thread run degrades badly: every parallel
+region waits for a descheduled thread; use threads=1 per process in campaigns.
 """
 
 from __future__ import annotations
