@@ -8,12 +8,16 @@ extra virtual-test options). The study file may define or refine presets in
 - ``faithful``: what the 2025 study did: 600 grains per pile, 3 replicates per design
   point, 3 validation simulations; the wheat shear modulus reduced to 1e7 Pa as in the
   reference funnel case (the study's EDEM value is not published).
-- ``quick``: the whole workflow on a 2-core machine in under half an hour: 200 grains,
-  shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step), one replicate per design
-  point (validation keeps 3 so that its t-test has degrees of freedom), paths of 1 step
-  back and 2 forward (one extension at most), 2 Box-Behnken centre points, and piles
-  stopped by the kinetic-energy gate (``settle = "energy"``, at most 1.5 s). Its numbers
-  are a demonstration of the workflow, not a calibration: the report says QUICK PRESET.
+- ``quick``: the whole workflow on a 2-core machine in under half an hour: the study's
+  600 grains, shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step than 1e7 Pa), one
+  replicate per design point (validation keeps 3 so that its t-test has degrees of
+  freedom), paths of 1 step back and 2 forward (one extension at most), 2 Box-Behnken
+  centre points, and piles stopped by the kinetic-energy gate (``settle = "energy"``, at
+  most 1.5 s). It keeps 600 grains because smaller piles of this grain do not hold an
+  angle (measured on steel at 2e6 Pa, seeds 1-2: 400 grains 7.8-9.2 deg, 200 grains
+  0.1-5 deg, 600 grains 21.2 deg, against 16.1 +- 2.2 deg for the faithful 1e7 Pa pile);
+  one such pile takes ~20 s on one thread. Its numbers are a demonstration of the
+  workflow, not a calibration: the report says QUICK PRESET.
 """
 
 from __future__ import annotations
@@ -37,9 +41,9 @@ BUILTIN: dict[str, Preset] = {
     ),
     "quick": Preset(
         name="quick",
-        label="QUICK PRESET (reduced grains, shear modulus, replicates and path steps, "
+        label="QUICK PRESET (reduced shear modulus, replicates and path steps, "
         "piles stopped once settled: a demonstration of the workflow, not a calibration)",
-        n_grains=200,
+        n_grains=600,
         shear_modulus=2.0e6,
         replicates=1,
         validation_replicates=3,
