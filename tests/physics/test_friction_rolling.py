@@ -66,3 +66,32 @@ def test_rolling_stop_distance_standard_model():
     L = sim.state.body_pos[0, 0]  # contact point on the flat is below the centre
     L_th = S * (math.sin(theta) / mu_r - math.cos(theta))
     assert L == pytest.approx(L_th, rel=0.08)
+
+
+@pytest.mark.parametrize("model", ["standard", "rvd", "epsd"])
+def test_no_creep_on_incline_below_rolling_threshold(model):
+    """A body at rest on a plane inclined at tan(theta) = 0.05 with mu_r = 0.1 and
+    mu_s = 0.5 must stay at rest. Theory: gravity's rolling moment about the contact,
+    m g sin(theta) R, is below the rolling resistance capacity mu_r F_n R = mu_r m g
+    cos(theta) R whenever tan(theta) < mu_r, and sliding needs tan(theta) > mu_s; so
+    neither rolling nor sliding starts (a Coulomb-like stick of the rolling resistance).
+    Checked for a 1 mm sphere and the 7-sphere grain with its long axis across the
+    slope (so that it could roll): after 0.1 s of settling, drift < 1e-8 m over 0.3 s."""
+    from _helpers import GRAIN_CENTRES, GRAIN_RADII, floor
+
+    th = math.atan(0.05)
+    b = builder(model, e=0.3, mu=0.5, mu_r=0.1,
+                gravity=(G * math.sin(th), 0, -G * math.cos(th)))
+    floor(b)
+    ts = b.add_sphere_template(R, "wheat")
+    b.add_body(ts, (0, 0, R))
+    tg = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+    # long axis along y (across the slope): the grain can roll along x
+    b.add_body(tg, (0.02, 0, 1.4e-3), quat=(math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)))
+    sim = Simulation(b.finalize())
+    sim.run(0.1)
+    p0 = sim.state.body_pos.copy()
+    sim.run(0.4)
+    drift = np.linalg.norm(sim.state.body_pos - p0, axis=1)
+    assert drift[0] < 1e-8, f"sphere drifted {drift[0]:.3g} m"
+    assert drift[1] < 1e-8, f"grain drifted {drift[1]:.3g} m"

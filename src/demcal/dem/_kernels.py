@@ -397,8 +397,10 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
 
     Forces on i: F = F_n n + F_t; on j: -F. Torques about each sphere centre with the
     contact point in the middle of the overlap. Rolling torques of the constant-torque
-    models ("standard", "rvd") go to ``r_buf`` (limited by the integrator), the others
-    to ``t_buf``.
+    models ("standard", "rvd") go to ``r_buf`` (applied and limited by the integrator),
+    the others to ``t_buf``: ``r_buf[c, s, :3]`` the slipping "rvd" pair torques [N m],
+    ``r_buf[c, s, 3]`` the sticking capacity M [N m] (all "standard" contacts, the
+    sticking "rvd" ones), delivered also at omega = 0.
     The buffers are zero on entry (the integrator zeroes what it reads).
     """
     nchunk = chunk.shape[0] - 1
@@ -423,6 +425,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
             rix = 0.0
             riy = 0.0
             riz = 0.0
+            ric = 0.0
             for k in range(row[i], row[i + 1]):
                 j = nbr[k]
                 dx = xi - s_pos[j, 0]
@@ -502,28 +505,26 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         ey = s_arm[j, 1] + ajy
                         ez = s_arm[j, 2] + ajz
                         arm_j = math.sqrt(ex * ex + ey * ey + ez * ez)
-                        ux, uy, uz = standard_rolling_law(fn, mr, arm_i, wix, wiy, wiz)
-                        rix += ux
-                        riy += uy
-                        riz += uz
-                        ux, uy, uz = standard_rolling_law(fn, mr, arm_j, wjx, wjy, wjz)
-                        r_buf[c, j, 0] += ux
-                        r_buf[c, j, 1] += uy
-                        r_buf[c, j, 2] += uz
+                        # capacities; the integrator acts against each body's trial omega
+                        ric += standard_rolling_law(fn, mr, arm_i)
+                        r_buf[c, j, 3] += standard_rolling_law(fn, mr, arm_j)
                     else:
                         ii = b_imin[bi] + m_i * li * li
                         ij = b_imin[bj] + m_j * lj * lj
                         i_eff = ii * ij / (ii + ij)
                         if roll == ROLL_RVD:
-                            ux, uy, uz = rvd_rolling_law(fn, mr, r_eff, nx, ny, nz, wix - wjx,
-                                                         wiy - wjy, wiz - wjz, i_eff, dt)
+                            ux, uy, uz, um = rvd_rolling_law(fn, mr, r_eff, nx, ny, nz,
+                                                             wix - wjx, wiy - wjy, wiz - wjz,
+                                                             i_eff, dt)
                             # a resistance, limited by the integrator like "standard"
                             rix += ux
                             riy += uy
                             riz += uz
+                            ric += um
                             r_buf[c, j, 0] -= ux
                             r_buf[c, j, 1] -= uy
                             r_buf[c, j, 2] -= uz
+                            r_buf[c, j, 3] += um
                             ux = 0.0
                             uy = 0.0
                             uz = 0.0
@@ -596,19 +597,17 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         ey = s_arm[i, 1] + aiy
                         ez = s_arm[i, 2] + aiz
                         arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
-                        ux, uy, uz = standard_rolling_law(fn, mr, arm_i, wix, wiy, wiz)
-                        rix += ux
-                        riy += uy
-                        riz += uz
+                        ric += standard_rolling_law(fn, mr, arm_i)
                     else:
                         gwx, gwy, gwz = g_omega[g, 0], g_omega[g, 1], g_omega[g, 2]
                         i_eff = b_imin[bi] + m_eff * li * li
                         if roll == ROLL_RVD:
-                            ux, uy, uz = rvd_rolling_law(fn, mr, ri, nx, ny, nz, wix - gwx,
-                                                         wiy - gwy, wiz - gwz, i_eff, dt)
+                            ux, uy, uz, um = rvd_rolling_law(fn, mr, ri, nx, ny, nz, wix - gwx,
+                                                             wiy - gwy, wiz - gwz, i_eff, dt)
                             rix += ux
                             riy += uy
                             riz += uz
+                            ric += um
                             ux = 0.0
                             uy = 0.0
                             uz = 0.0
@@ -633,6 +632,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
             r_buf[c, i, 0] += rix
             r_buf[c, i, 1] += riy
             r_buf[c, i, 2] += riz
+            r_buf[c, i, 3] += ric
         stats[c, 0] = ovmax
         stats[c, 1] = ncontact
         stats[c, 2] = nwall
@@ -745,11 +745,19 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
     """Gather sphere forces to bodies (zeroing the buffers), advance the bodies one step,
     and compute the sphere kinematics of the next step; returns #bodies outside [lo, hi].
 
-    The constant-torque rolling resistances ("standard", "rvd") T_r act as a
-    resistance: the impulse dt T_r is scaled by lambda in [0, 1] so that it brings the
-    component of omega along u = -T_r/|T_r| at most to zero, never beyond, after the
-    other torques acted (no reversal, so no chatter or creep at rest; like a Coulomb
-    stick state). The pair's third law holds except in the step where a rotation stops.
+    The constant-torque rolling resistances ("standard", "rvd") act as resistances,
+    after the other torques acted (trial angular momentum p, trial omega w = I^-1 p):
+
+    - slipping "rvd" pair torques T_r [N m]: the impulse dt T_r is scaled by lambda in
+      [0, 1] so that it brings the component of omega along u = -T_r/|T_r| at most to
+      zero, never beyond (the pair's third law holds except in the step where it stops);
+    - the stick capacity M = sum mu_r F_n R [N m] (every "standard" contact, the
+      sticking "rvd" ones), a Coulomb-like stick against the trial omega: if
+      |p| <= dt M the rotation stops (p = 0), else the impulse -dt M w/|w| acts, scaled
+      so that it brings w.u (u = w/|w|) at most to zero. It acts also when the pre-step
+      omega is 0, so a body whose driving moment is below M stays at rest (no chatter
+      or creep). ``b_torque`` reports the slipping pair torques T_r before the limit
+      and the stick torque actually applied.
     """
     nb = b_pos.shape[0]
     nchunk = chunk.shape[0] - 1
@@ -764,6 +772,7 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
         rx = 0.0
         ry = 0.0
         rz = 0.0
+        rm = 0.0
         for s in range(b_first[b], b_first[b] + b_count[b]):
             sfx = 0.0
             sfy = 0.0
@@ -778,10 +787,12 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
                 rx += r_buf[c, s, 0]
                 ry += r_buf[c, s, 1]
                 rz += r_buf[c, s, 2]
+                rm += r_buf[c, s, 3]
                 for k in range(3):
                     f_buf[c, s, k] = 0.0
                     t_buf[c, s, k] = 0.0
                     r_buf[c, s, k] = 0.0
+                r_buf[c, s, 3] = 0.0
             ax, ay, az = s_arm[s, 0], s_arm[s, 1], s_arm[s, 2]
             fx += sfx
             fy += sfy
@@ -836,6 +847,36 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
             p0 += lam * j0
             p1 += lam * j1
             p2 += lam * j2
+        if rm > 0.0:
+            e0, e1, e2 = p0, p1, p2
+            # stick capacity M against the trial omega w = I^-1 p (body frame)
+            w0 = p0 * k0
+            w1 = p1 * k1
+            w2 = p2 * k2
+            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            cap = dt * rm
+            if p0 * p0 + p1 * p1 + p2 * p2 <= cap * cap:
+                # stick: |I w| / dt <= M, the rotation stops in this step
+                p0 = 0.0
+                p1 = 0.0
+                p2 = 0.0
+            elif wn > 0.0:
+                # slip: the full -M w/|w|, limited so that w.u goes at most to zero
+                u0 = w0 / wn
+                u1 = w1 / wn
+                u2 = w2 / wn
+                bb = cap * (u0 * u0 * k0 + u1 * u1 * k1 + u2 * u2 * k2)
+                lam = 1.0
+                if bb > wn:
+                    lam = wn / bb
+                p0 -= lam * cap * u0
+                p1 -= lam * cap * u1
+                p2 -= lam * cap * u2
+            # the stick torque actually applied, for the diagnostics
+            e0, e1, e2 = geo.quat_rotate(qq, (p0 - e0) / dt, (p1 - e1) / dt, (p2 - e2) / dt)
+            b_torque[b, 0] += e0
+            b_torque[b, 1] += e1
+            b_torque[b, 2] += e2
         if i0 == i1 and i1 == i2:
             # spherical top: exact rotation about the constant omega
             wx, wy, wz = geo.quat_rotate(qq, p0 * k0, p1 * k0, p2 * k0)

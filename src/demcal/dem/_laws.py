@@ -113,21 +113,22 @@ def hertz_mindlin_law(
 
 
 @njit(inline="always", cache=True)
-def standard_rolling_law(fn, mu_r, arm, wx, wy, wz):
+def standard_rolling_law(fn, mu_r, arm):
     """EDEM "standard" rolling friction (constant directional torque) on one body.
 
     tau_i = -mu_r F_n R_i w_i / |w_i|   [N m]
 
-    ``arm`` = R_i, distance from the contact point to the body's centre of mass [m];
-    ``w`` the body's own angular velocity [rad/s]. Returns the torque (x, y, z). The
-    engine applies it as a *resistance*: the integrator limits it so that it can stop a
-    rotation but never reverse it (no oscillation or creep of a resting body).
+    ``arm`` = R_i, distance from the contact point to the body's centre of mass [m].
+    Returns the capacity M = mu_r F_n R_i [N m] (0 without compression), *also* at
+    w_i = 0: the direction is applied by the integrator, which sums M over the body's
+    contacts and acts against the body's *trial* angular velocity (after all other
+    torques of the step), limited so that it can stop a rotation but never reverse it.
+    Like a Coulomb stick, a resting body thus stays at rest while the moment that
+    drives it is below the capacity (no chatter or creep).
     """
-    w2 = wx * wx + wy * wy + wz * wz
-    if w2 <= 0.0 or fn <= 0.0:
-        return 0.0, 0.0, 0.0
-    f = -mu_r * fn * arm / math.sqrt(w2)
-    return f * wx, f * wy, f * wz
+    if fn <= 0.0:
+        return 0.0
+    return mu_r * fn * arm
 
 
 @njit(inline="always", cache=True)
@@ -135,26 +136,32 @@ def rvd_rolling_law(fn, mu_r, r_eff, nx, ny, nz, wx, wy, wz, inertia_eff, dt):
     """Type A on the relative rolling velocity (LIGGGHTS ``cdt``), torque on i [N m].
 
     w_r = (w_i - w_j) - ((w_i - w_j).n) n   (rolling part; twisting excluded)
-    tau_i = -mu_r R* F_n w_r / |w_r|,  tau_j = -tau_i,
+    tau_i = -M w_r / |w_r|,  M = mu_r R* F_n,  tau_j = -tau_i.
 
-    limited to |tau| <= I_eff |w_r| / dt so that one step can stop but not reverse
-    the relative rolling (the known chatter of constant-torque models).
     ``inertia_eff`` = 1 / (1/I_i + 1/I_j) [kg m^2] about the contact point.
+    Returns (tau_x, tau_y, tau_z, m_stick). A *slipping* contact, I_eff |w_r| > M dt
+    (one step of the full torque cannot stop the relative rolling), returns the pair
+    torque above and m_stick = 0; the integrator still limits it so that it never
+    reverses the rotation. A *sticking* contact (w_r = 0 included) returns no torque
+    and its capacity m_stick = M [N m]: the integrator applies it like a Coulomb stick
+    against the body's *trial* angular velocity (after all other torques of the step),
+    bringing it at most to zero. That is an approximation for a partner that rotates
+    (it is exact against a resting wall or body): the stick acts on each body's own
+    rotation, not on the relative one, so a pair rolling together at a constant
+    rate is slowed by at most one step's capacity before the contact slips again.
     """
+    if fn <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    mag = mu_r * r_eff * fn
     wn = wx * nx + wy * ny + wz * nz
     rx = wx - wn * nx
     ry = wy - wn * ny
     rz = wz - wn * nz
     w2 = rx * rx + ry * ry + rz * rz
-    if w2 <= 0.0 or fn <= 0.0:
-        return 0.0, 0.0, 0.0
-    w = math.sqrt(w2)
-    mag = mu_r * r_eff * fn
-    lim = inertia_eff * w / dt
-    if mag > lim:
-        mag = lim
-    f = -mag / w
-    return f * rx, f * ry, f * rz
+    if inertia_eff * inertia_eff * w2 <= mag * mag * dt * dt:
+        return 0.0, 0.0, 0.0, mag
+    f = -mag / math.sqrt(w2)
+    return f * rx, f * ry, f * rz, 0.0
 
 
 @njit(inline="always", cache=True)

@@ -191,7 +191,7 @@ class Simulation:
         nc = self._nchunk
         self._f_buf = np.zeros((nc, ns, 3))
         self._t_buf = np.zeros((nc, ns, 3))
-        self._r_buf = np.zeros((nc, ns, 3))
+        self._r_buf = np.zeros((nc, ns, 4))  # rolling: slip torque, stick capacity
         if getattr(self, "_stats", None) is None or self._stats.shape[0] != nc:
             self._stats = np.zeros((nc, self._K.N_STAT))  # kept: diagnostics read it
         self._counts = np.zeros(ns, np.int64)
