@@ -58,28 +58,9 @@ WHEAT_WHEAT = (0.52, 0.53, 0.04)
 WHEAT_STEEL = (0.472, 0.494, 0.113)
 STEEL_STEEL = (0.5, 0.5, 0.05)  # never used (no steel particles); LIGGGHTS wants a value
 
-#: the study grain used by the reference case: 7 spheres, radii 0.9-1.4 mm along the
-#: long axis of a 7.02 mm grain (body frame, metres)
-GRAIN_CENTRES = np.array([[x, 0.0, 0.0] for x in (-2.61, -1.8, -0.9, 0.0, 0.9, 1.8, 2.61)]) * 1e-3
-GRAIN_RADII = np.array([0.9, 1.15, 1.35, 1.4, 1.35, 1.15, 0.9]) * 1e-3
-
-#: geometry of the funnel test (metres): outlet 20 mm diameter 50 mm above the plate,
-#: top 80 mm diameter 150 mm above it; factory just below the top; square steel plate
-FUNNEL = {
-    "outlet_radius": 0.010,
-    "outlet_z": 0.050,
-    "top_radius": 0.040,
-    "top_z": 0.150,
-    "plate_half_width": 0.10,
-    "factory_radius": 0.030,
-    "factory_z": (0.134, 0.148),
-    "rate": 1000.0,
-    "n_grains": 600,
-    "velocity": (0.0, 0.0, -1.0),
-    "t_end": 2.0,
-    "dt_fraction": 0.20,
-    "insert_every_s": 0.01,
-}
+# the reference case's grain and funnel, shared with demcal's own benchmark so that both
+# codes run exactly the same case
+from demcal.dem.reference import FUNNEL, GRAIN_CENTRES, GRAIN_RADII  # noqa: E402
 
 # primes (LIGGGHTS wants prime seeds > 10000)
 _SEEDS = (15485863, 32452843, 49979687, 67867967, 86028121)
