@@ -398,6 +398,18 @@ class Campaign:
             self.decide(label, f"holding {', '.join(held)} at the values an earlier path chose",
                         "a factor is moved by the first path that finds it significant",
                         held={i: current[st.factor(i).key] for i in held})
+        if not move and scr.get("selection", "").startswith("fallback"):
+            # nothing was significant and the fallback factor is already set by an earlier
+            # path: the next-largest effect among the group's free factors gives this
+            # group's own path a direction (else its Box-Behnken would have nothing to fit)
+            free = [i for i in g.factors if not self.set_by.get(st.factor(i).key)]
+            if free:
+                nxt = max(free, key=lambda i: abs(anova[i]["effect"]))
+                move = [nxt]
+                self.decide(label, f"carrying on with {nxt} instead (largest |effect| among "
+                            "the factors no earlier path set)",
+                            "no factor was significant and the fallback factor is already set",
+                            effect={i: anova[i]["effect"] for i in free})
         if not move:
             self.decide(label, "no path walked", "every significant factor is already set")
             return {"group": sa.group, "factors": [], "steps": [], "best": None}
