@@ -7,26 +7,20 @@ contact, LIGGGHTS' default and demcal's ``clip_normal_force=False``), and withou
 """
 
 import functools
-import importlib.util
 import math
 import shutil
-from pathlib import Path
 
 import pytest
+from _liggghts import load_liggghts_driver
 
 pytestmark = [
     pytest.mark.liggghts,
     pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts not installed"),
 ]
 
-_DRIVER = Path(__file__).resolve().parents[2] / "benchmarks" / "liggghts" / "run_liggghts.py"
-
-
 @pytest.fixture(scope="module")
 def lg():
-    spec = importlib.util.spec_from_file_location("run_liggghts", _DRIVER)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_liggghts_driver()
     # each LIGGGHTS impact runs once per session, whichever tests ask for it
     mod.impact_plate = functools.lru_cache(mod.impact_plate)
     mod.impact_sphere = functools.lru_cache(mod.impact_sphere)

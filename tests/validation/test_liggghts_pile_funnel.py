@@ -6,12 +6,11 @@ each run is complete and physically sane, and that demcal's pile (same feed, flo
 pairs, rvd = cdt rolling) lands within a few degrees of LIGGGHTS'.
 """
 
-import importlib.util
 import math
 import shutil
-from pathlib import Path
 
 import pytest
+from _liggghts import load_liggghts_driver
 
 pytestmark = [
     pytest.mark.liggghts,
@@ -19,14 +18,9 @@ pytestmark = [
     pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts not installed"),
 ]
 
-_DRIVER = Path(__file__).resolve().parents[2] / "benchmarks" / "liggghts" / "run_liggghts.py"
-
-
 @pytest.fixture(scope="module")
 def lg():
-    spec = importlib.util.spec_from_file_location("run_liggghts", _DRIVER)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_liggghts_driver()
     return mod
 
 
