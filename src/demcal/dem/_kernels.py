@@ -77,6 +77,9 @@ N_PF = 16
 PI_ROLL, PI_CLIP, PI_FORCE_REBUILD, PI_NOLD, PI_NCHUNK, PI_NREBUILD = 0, 1, 2, 3, 4, 5
 PI_NSTEP = 6
 N_PI = 8
+# columns of the per-body force accumulators acc (nchunk, nbodies, N_ACC)
+ACC_F, ACC_T, ACC_ROLL, ACC_STICK = 0, 3, 6, 9
+N_ACC = 10
 # chunk statistics (nchunk, 4): max overlap ratio, pair contacts, wall contacts, spare
 N_STAT = 4
 
@@ -388,19 +391,22 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                  s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
                  w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
                  e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
-                 f_buf, t_buf, r_buf, stats):
+                 acc, stats):
     """All contacts of the spheres of each chunk; chunk c adds into buffer c.
 
     Sphere-sphere contacts of the half list (R* = R_i R_j/(R_i + R_j), m* from the body
     masses) and sphere-wall contacts (R* = R_i, m* = body mass, the wall's prescribed
     velocity at the contact point).
 
-    Forces on i: F = F_n n + F_t; on j: -F. Torques about each sphere centre with the
-    contact point in the middle of the overlap. Rolling torques of the constant-torque
-    models ("standard", "rvd") go to ``r_buf`` (applied and limited by the integrator),
-    the others to ``t_buf``: ``r_buf[c, s, :3]`` the slipping "rvd" pair torques [N m],
-    ``r_buf[c, s, 3]`` the sticking capacity M [N m] (all "standard" contacts, the
-    sticking "rvd" ones), delivered also at omega = 0.
+    Forces on i: F = F_n n + F_t; on j: -F, with the contact point in the middle of the
+    overlap. Everything is summed per *body* (``acc[c, b, :]``, ``ACC_*`` columns): the
+    force [N], the torque about the body's centre of mass [N m] (arm = sphere arm +
+    contact arm), and the rolling torques of the constant-torque models ("standard",
+    "rvd"), which the integrator applies and limits: ``ACC_ROLL`` the slipping "rvd"
+    pair torques [N m], ``ACC_STICK`` the sticking capacity M [N m] (all "standard"
+    contacts, the sticking "rvd" ones), delivered also at omega = 0. Per-body sums keep
+    the integrator's gather to one row per body and chunk (7x less than per sphere for
+    the wheat grain, and 7x less memory shared between the threads).
     The buffers are zero on entry (the integrator zeroes what it reads).
     """
     nchunk = chunk.shape[0] - 1
@@ -487,27 +493,27 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 tix += aiy * fz - aiz * fy
                 tiy += aiz * fx - aix * fz
                 tiz += aix * fy - aiy * fx
-                f_buf[c, j, 0] -= fx
-                f_buf[c, j, 1] -= fy
-                f_buf[c, j, 2] -= fz
-                tjx = -(ajy * fz - ajz * fy)
-                tjy = -(ajz * fx - ajx * fz)
-                tjz = -(ajx * fy - ajy * fx)
+                acc[c, bj, ACC_F] -= fx
+                acc[c, bj, ACC_F + 1] -= fy
+                acc[c, bj, ACC_F + 2] -= fz
+                # arm from body j's centre of mass to the contact point
+                ex = s_arm[j, 0] + ajx
+                ey = s_arm[j, 1] + ajy
+                ez = s_arm[j, 2] + ajz
+                tjx = -(ey * fz - ez * fy)
+                tjy = -(ez * fx - ex * fz)
+                tjz = -(ex * fy - ey * fx)
                 if roll != ROLL_NONE:
                     mr = mu_r[mi, mj]
                     if roll == ROLL_STANDARD:
-                        # arm from the contact point to each body's centre of mass
+                        arm_j = math.sqrt(ex * ex + ey * ey + ez * ez)
                         ex = s_arm[i, 0] + aix
                         ey = s_arm[i, 1] + aiy
                         ez = s_arm[i, 2] + aiz
                         arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
-                        ex = s_arm[j, 0] + ajx
-                        ey = s_arm[j, 1] + ajy
-                        ez = s_arm[j, 2] + ajz
-                        arm_j = math.sqrt(ex * ex + ey * ey + ez * ez)
                         # capacities; the integrator acts against each body's trial omega
                         ric += standard_rolling_law(fn, mr, arm_i)
-                        r_buf[c, j, 3] += standard_rolling_law(fn, mr, arm_j)
+                        acc[c, bj, ACC_STICK] += standard_rolling_law(fn, mr, arm_j)
                     else:
                         ii = b_imin[bi] + m_i * li * li
                         ij = b_imin[bj] + m_j * lj * lj
@@ -521,10 +527,10 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                             riy += uy
                             riz += uz
                             ric += um
-                            r_buf[c, j, 0] -= ux
-                            r_buf[c, j, 1] -= uy
-                            r_buf[c, j, 2] -= uz
-                            r_buf[c, j, 3] += um
+                            acc[c, bj, ACC_ROLL] -= ux
+                            acc[c, bj, ACC_ROLL + 1] -= uy
+                            acc[c, bj, ACC_ROLL + 2] -= uz
+                            acc[c, bj, ACC_STICK] += um
                             ux = 0.0
                             uy = 0.0
                             uz = 0.0
@@ -541,9 +547,9 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         tjx -= ux
                         tjy -= uy
                         tjz -= uz
-                t_buf[c, j, 0] += tjx
-                t_buf[c, j, 1] += tjy
-                t_buf[c, j, 2] += tjz
+                acc[c, bj, ACC_T] += tjx
+                acc[c, bj, ACC_T + 1] += tjy
+                acc[c, bj, ACC_T + 2] += tjz
             for k in range(wrow[i], wrow[i + 1]):
                 if wgap[k] > slack and not wtouch[k]:
                     continue  # it cannot have closed its build-time gap yet
@@ -623,16 +629,18 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         tiz += uz
             if nhit == ncontact + nwall:
                 continue  # no contact of sphere i: nothing to add (most spheres in flight)
-            f_buf[c, i, 0] += fix
-            f_buf[c, i, 1] += fiy
-            f_buf[c, i, 2] += fiz
-            t_buf[c, i, 0] += tix
-            t_buf[c, i, 1] += tiy
-            t_buf[c, i, 2] += tiz
-            r_buf[c, i, 0] += rix
-            r_buf[c, i, 1] += riy
-            r_buf[c, i, 2] += riz
-            r_buf[c, i, 3] += ric
+            # sphere i's sums to its body: torque about the centre of mass
+            ex, ey, ez = s_arm[i, 0], s_arm[i, 1], s_arm[i, 2]
+            acc[c, bi, ACC_F] += fix
+            acc[c, bi, ACC_F + 1] += fiy
+            acc[c, bi, ACC_F + 2] += fiz
+            acc[c, bi, ACC_T] += tix + ey * fiz - ez * fiy
+            acc[c, bi, ACC_T + 1] += tiy + ez * fix - ex * fiz
+            acc[c, bi, ACC_T + 2] += tiz + ex * fiy - ey * fix
+            acc[c, bi, ACC_ROLL] += rix
+            acc[c, bi, ACC_ROLL + 1] += riy
+            acc[c, bi, ACC_ROLL + 2] += riz
+            acc[c, bi, ACC_STICK] += ric
         stats[c, 0] = ovmax
         stats[c, 1] = ncontact
         stats[c, 2] = nwall
@@ -738,11 +746,11 @@ def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_coun
 
 
 @njit(parallel=True, cache=True)
-def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_inertia,
+def integrate_kernel(chunk, acc, b_first, b_count, b_mass, b_inertia,
                      b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
                      b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque, b_disp2,
                      s_pos, s_vel, s_arm):
-    """Gather sphere forces to bodies (zeroing the buffers), advance the bodies one step,
+    """Gather the body sums of the chunks (zeroing them), advance the bodies one step,
     and compute the sphere kinematics of the next step; returns #bodies outside [lo, hi].
 
     The constant-torque rolling resistances ("standard", "rvd") act as resistances,
@@ -760,7 +768,7 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
       and the stick torque actually applied.
     """
     nb = b_pos.shape[0]
-    nchunk = chunk.shape[0] - 1
+    nchunk = acc.shape[0]
     nout = 0
     for b in prange(nb):
         fx = 0.0
@@ -773,33 +781,19 @@ def integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass, b_ine
         ry = 0.0
         rz = 0.0
         rm = 0.0
-        for s in range(b_first[b], b_first[b] + b_count[b]):
-            sfx = 0.0
-            sfy = 0.0
-            sfz = 0.0
-            for c in range(nchunk):
-                sfx += f_buf[c, s, 0]
-                sfy += f_buf[c, s, 1]
-                sfz += f_buf[c, s, 2]
-                tx += t_buf[c, s, 0]
-                ty += t_buf[c, s, 1]
-                tz += t_buf[c, s, 2]
-                rx += r_buf[c, s, 0]
-                ry += r_buf[c, s, 1]
-                rz += r_buf[c, s, 2]
-                rm += r_buf[c, s, 3]
-                for k in range(3):
-                    f_buf[c, s, k] = 0.0
-                    t_buf[c, s, k] = 0.0
-                    r_buf[c, s, k] = 0.0
-                r_buf[c, s, 3] = 0.0
-            ax, ay, az = s_arm[s, 0], s_arm[s, 1], s_arm[s, 2]
-            fx += sfx
-            fy += sfy
-            fz += sfz
-            tx += ay * sfz - az * sfy
-            ty += az * sfx - ax * sfz
-            tz += ax * sfy - ay * sfx
+        for c in range(nchunk):
+            fx += acc[c, b, ACC_F]
+            fy += acc[c, b, ACC_F + 1]
+            fz += acc[c, b, ACC_F + 2]
+            tx += acc[c, b, ACC_T]
+            ty += acc[c, b, ACC_T + 1]
+            tz += acc[c, b, ACC_T + 2]
+            rx += acc[c, b, ACC_ROLL]
+            ry += acc[c, b, ACC_ROLL + 1]
+            rz += acc[c, b, ACC_ROLL + 2]
+            rm += acc[c, b, ACC_STICK]
+            for k in range(N_ACC):
+                acc[c, b, k] = 0.0
         b_force[b, 0] = fx
         b_force[b, 1] = fy
         b_force[b, 2] = fz
@@ -1003,7 +997,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     old_of_new); walls = (kind, geom, material, group, origin, quat, pivot, vel, omega,
     motion, angle, extent); lists = (row, nbr, hist, touch, o_row, o_nbr, o_hist,
     o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap);
-    work = (f_buf, t_buf, r_buf, stats, counts).
+    work = (acc, stats, counts).
     """
     e_star, g_star, damp, mu_s, mu_r = tables
     (b_pos, b_vel, b_quat, b_angmom, b_omega, b_mass, b_inertia, b_imin, b_first, b_count,
@@ -1013,7 +1007,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
      g_motion, g_angle, g_extent) = walls
     (row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch, wrow, wnbr, whist, wtouch,
      ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap) = lists
-    f_buf, t_buf, r_buf, stats, counts = work
+    acc, stats, counts = work
     dt = pf[PF_DT]
     skin = pf[PF_SKIN]
     gx, gy, gz = pf[PF_GX], pf[PF_GY], pf[PF_GZ]
@@ -1060,17 +1054,15 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
                      b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
                      g_pivot, g_omega,
                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
-                     f_buf, t_buf, r_buf, stats)
+                     acc, stats)
         ov = 0.0
         for c in range(stats.shape[0]):
             ov = max(ov, stats[c, 0])
         if ov > pf[PF_MAX_OVERLAP]:
             # the buffers hold this step's forces: zero them for the next call
-            f_buf[:] = 0.0
-            t_buf[:] = 0.0
-            r_buf[:] = 0.0
+            acc[:] = 0.0
             return step, STATUS_OVERLAP, 0
-        nout = integrate_kernel(chunk, f_buf, t_buf, r_buf, b_first, b_count, b_mass,
+        nout = integrate_kernel(chunk, acc, b_first, b_count, b_mass,
                                 b_inertia, b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
                                 b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
                                 b_disp2, s_pos, s_vel, s_arm)

@@ -189,9 +189,8 @@ class Simulation:
     def _alloc_work(self):
         ns = self.state.n_spheres
         nc = self._nchunk
-        self._f_buf = np.zeros((nc, ns, 3))
-        self._t_buf = np.zeros((nc, ns, 3))
-        self._r_buf = np.zeros((nc, ns, 4))  # rolling: slip torque, stick capacity
+        # per-body force, torque, rolling torque and stick capacity of each chunk
+        self._acc = np.zeros((nc, self.state.n_bodies, self._K.N_ACC))
         if getattr(self, "_stats", None) is None or self._stats.shape[0] != nc:
             self._stats = np.zeros((nc, self._K.N_STAT))  # kept: diagnostics read it
         self._counts = np.zeros(ns, np.int64)
@@ -348,7 +347,7 @@ class Simulation:
                  self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
                  self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
                  self._chunk, self._wgap)
-        work = (self._f_buf, self._t_buf, self._r_buf, self._stats, self._counts)
+        work = (self._acc, self._stats, self._counts)
         del K
         return bodies, spheres, walls, lists, work
 
