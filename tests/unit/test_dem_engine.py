@@ -101,7 +101,7 @@ def test_import_compiles_nothing():
     assert out.stdout.strip() == "0"
 
 
-def _slope_sim(skin=None, theta_deg=20.0):
+def _slope_sim(skin=None, theta_deg=20.0, slider_y=0.01, **kwargs):
     th = math.radians(theta_deg)
     b = builder("standard", e=0.3, mu=0.5, mu_r=0.1,
                 gravity=(9.81 * math.sin(th), 0, -9.81 * math.cos(th)))
@@ -111,8 +111,8 @@ def _slope_sim(skin=None, theta_deg=20.0):
     s = b.add_sphere_template(1e-3, "wheat")
     b.add_body(t, (0, 0, 1e-3))
     b.add_body(s, (0.0, 0, 3e-3))  # resting on the clump
-    b.add_body(s, (-0.01, 0.01, 1e-3), velocity=(0.3, -0.2, 0))  # slides and rolls
-    return Simulation(b.finalize(), skin=skin)
+    b.add_body(s, (-0.01, slider_y, 1e-3), velocity=(0.3, -0.2, 0))  # slides and rolls
+    return Simulation(b.finalize(), skin=skin, **kwargs)
 
 
 def test_history_survives_rebuilds_and_buffer_growth():
@@ -142,6 +142,59 @@ def test_insertion_and_removal_keep_history():
     sim.run(0.05)
     assert sim.state.n_bodies == 4
     np.testing.assert_allclose(sim.state.body_pos[:2], ref.state.body_pos[:2], atol=1e-9)
+
+
+def test_sorting_bodies_keeps_history_and_ids():
+    """Reordering the bodies while they touch (indices change between chunks) leaves
+    the clump resting on the slope, and its load, where the run without reordering has
+    them (< 1e-12 m, matched by body_id); lost tangential springs would let it slip."""
+    ref = _slope_sim()
+    ref.run(0.05)
+    sim = _slope_sim()
+    sim.run(0.02)
+    sim.sort_bodies(order=[2, 0, 1])
+    sim.run(0.05)
+    assert sim.n_sorts == 1
+    np.testing.assert_array_equal(sim.state.body_id, [2, 0, 1])
+    idx = sim.state.index_of(ref.state.body_id)
+    np.testing.assert_allclose(sim.state.body_pos[idx], ref.state.body_pos, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(sim.state.body_template[idx], ref.state.body_template)
+
+
+def test_automatic_spatial_sort_runs_between_chunks():
+    # the slider below the clump in y: the spatial order differs from the insertion order
+    ref = _slope_sim(slider_y=-0.01)
+    ref.run(0.02)
+    sim = _slope_sim(slider_y=-0.01, sort_every=1, sort_min_bodies=2, max_chunk_steps=300)
+    sim.run(0.02)
+    assert sim.n_sorts >= 1 and not np.array_equal(sim.state.body_id, [0, 1, 2])
+    idx = sim.state.index_of(ref.state.body_id)
+    np.testing.assert_allclose(sim.state.body_pos[idx], ref.state.body_pos, rtol=0, atol=1e-12)
+    never = _slope_sim(slider_y=-0.01, sort_every=None, sort_min_bodies=2)
+    never.run(0.002)
+    assert never.n_sorts == 0
+
+
+def test_permute_bodies_moves_spheres_with_their_body():
+    b = builder()
+    one = b.add_sphere_template(1e-3, "wheat")
+    two = b.add_template([[-1e-3, 0, 0], [1e-3, 0, 0]], [1e-3, 1e-3], "wheat")
+    sim = Simulation(b.finalize(), dt=1e-6)
+    sim.add_bodies([one, two, one], [(0, 0, 0), (0.01, 0, 0), (0.02, 0, 0)])
+    st = sim.state
+    pos, radius = st.sphere_pos.copy(), st.sphere_radius.copy()
+    old = st.permute_bodies([2, 0, 1])
+    np.testing.assert_array_equal(old, [3, 0, 1, 2])
+    np.testing.assert_array_equal(st.body_id, [2, 0, 1])
+    np.testing.assert_array_equal(st.sphere_body, [0, 1, 2, 2])
+    np.testing.assert_array_equal(st.body_first, [0, 1, 2])
+    np.testing.assert_allclose(st.sphere_pos, pos[old])
+    np.testing.assert_allclose(st.sphere_radius, radius[old])
+    assert st.index_of(1) == 2 and list(st.index_of([0, 2])) == [1, 0]
+    with pytest.raises(ValueError, match="permutation"):
+        st.permute_bodies([0, 0, 1])
+    with pytest.raises(KeyError, match="id 7"):
+        st.index_of(7)
 
 
 def test_stops_with_a_reason():

@@ -76,10 +76,14 @@ N_PF = 16
 # int params (pi)
 PI_ROLL, PI_CLIP, PI_FORCE_REBUILD, PI_NOLD, PI_NCHUNK, PI_NREBUILD = 0, 1, 2, 3, 4, 5
 PI_NSTEP = 6
-N_PI = 8
+PI_CAND_CAP = 7  # candidates per sphere the last builds needed (0 = not yet known)
+PI_WALL_CAP = 8  # wall candidates per sphere likewise
+N_PI = 9
 # columns of the per-body force accumulators acc (nchunk, nbodies, N_ACC)
 ACC_F, ACC_T, ACC_ROLL, ACC_STICK = 0, 3, 6, 9
 N_ACC = 10
+#: work of one sphere outside its list slots (integration, loop overhead), in slots
+SPHERE_WORK = 4
 # chunk statistics (nchunk, 4): max overlap ratio, pair contacts, wall contacts, spare
 N_STAT = 4
 
@@ -218,20 +222,19 @@ def pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_s
                     continue
             key = (z << 42) | (y << 21) | x
             bk = _cell_hash(x, y, z, mask)
+            own = q == 13
+            # branch-free: about half of these tests pass at random, so a branch per test
+            # would be mispredicted often; the slot is written always and kept if ok
             for m in range(bucket_start[bk], bucket_start[bk + 1]):
-                if skey[m] != key or sbody[m] == bi:
-                    continue
                 j = bucket_sphere[m]
-                if q == 13 and j <= i:
-                    continue
                 dx = xi - p4[m, 0]
                 dy = yi - p4[m, 1]
                 dz = zi - p4[m, 2]
                 rr = ri + p4[m, 3]
-                if dx * dx + dy * dy + dz * dz < rr * rr:
-                    if n < cap:
-                        cand[i, n] = j
-                    n += 1
+                ok = ((skey[m] == key) & (sbody[m] != bi) & (dx * dx + dy * dy + dz * dz < rr * rr)
+                      & ((not own) | (j > i)))
+                cand[i, min(n, cap - 1)] = j
+                n += 1 if ok else 0
         counts[i] = n
 
 
@@ -365,21 +368,37 @@ def _prefix(counts, row):
 
 
 @njit(cache=True)
-def _balance_chunks(row, nchunk, chunk):
-    """chunk[c] = first row of chunk c, so that chunks hold about equal slot counts."""
+def _balance_chunks(row, s_body, b_first, nchunk, chunk, bchunk):
+    """Split the spheres into ``nchunk`` ranges of about equal work, cut at body starts.
+
+    chunk[c] = first sphere and bchunk[c] = first body of chunk c. Work of sphere i:
+    its list slots plus a constant (SPHERE_WORK slots) for its share of the integration;
+    the force kernel and the integrator use the same split, so that a thread integrates
+    the bodies whose contacts it computed (with the bodies sorted in space, little
+    memory then moves between the cores).
+    """
     ns = row.shape[0] - 1
-    total = row[ns]
+    nb = b_first.shape[0]
+    total = row[ns] + SPHERE_WORK * ns
     chunk[0] = 0
+    bchunk[0] = 0
     i = 0
     for c in range(1, nchunk):
         target = (total * c) // nchunk
-        while i < ns and row[i] < target:
+        while i < ns and row[i] + SPHERE_WORK * i < target:
             i += 1
-        chunk[c] = i
+        chunk[c] = ns
+        bchunk[c] = nb
+        if i < ns:
+            bchunk[c] = s_body[i]
+            chunk[c] = b_first[s_body[i]]
     chunk[nchunk] = ns
+    bchunk[nchunk] = nb
     for c in range(1, nchunk + 1):
         if chunk[c] < chunk[c - 1]:
             chunk[c] = chunk[c - 1]
+        if bchunk[c] < bchunk[c - 1]:
+            bchunk[c] = bchunk[c - 1]
 
 
 # --- forces --------------------------------------------------------------------------
@@ -663,58 +682,71 @@ def _cos_sin(theta):
 
 @njit(inline="always", cache=True)
 def _rotate_body_axis(axis, theta, q0, q1, q2, q3, p0, p1, p2):
-    """Exact free rotation about principal axis ``axis`` by theta: q <- q (x) r, pi <- R^T pi."""
-    c, s = _cos_sin(theta)
+    """Exact free rotation about principal axis ``axis`` by theta: q <- q (x) r, pi <- R^T pi.
+
+    r = (cos theta/2, sin theta/2 e_axis); the product is written out per axis (a general
+    product with zero components costs twice: x * 0.0 is not folded under IEEE rules),
+    and cos theta, sin theta come from the half angle (double-angle formulas)."""
     ch, sh = _cos_sin(0.5 * theta)
+    c = ch * ch - sh * sh
+    s = 2.0 * sh * ch
     if axis == 0:
-        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, sh, 0.0, 0.0)
+        q0, q1, q2, q3 = q0 * ch - q1 * sh, q0 * sh + q1 * ch, q2 * ch + q3 * sh, q3 * ch - q2 * sh
         p1, p2 = c * p1 + s * p2, -s * p1 + c * p2
     elif axis == 1:
-        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, 0.0, sh, 0.0)
+        q0, q1, q2, q3 = q0 * ch - q2 * sh, q1 * ch - q3 * sh, q0 * sh + q2 * ch, q1 * sh + q3 * ch
         p2, p0 = c * p2 + s * p0, -s * p2 + c * p0
     else:
-        q0, q1, q2, q3 = _quat_mul(q0, q1, q2, q3, ch, 0.0, 0.0, sh)
+        q0, q1, q2, q3 = q0 * ch - q3 * sh, q1 * ch + q2 * sh, q2 * ch - q1 * sh, q0 * sh + q3 * ch
         p0, p1 = c * p0 + s * p1, -s * p0 + c * p1
     return q0, q1, q2, q3, p0, p1, p2
 
 
 @njit(inline="always", cache=True)
-def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count, s_local,
-                     s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
-    """Sphere centres and velocities of body b; omega = R I^-1 R^T L.
+def _free_rotation(h0, h1, h2, q0, q1, q2, q3, p0, p1, p2):
+    """Free rigid rotation over one step by the DLM splitting x(h0) y(h1) z(h2) y(h1) x(h0),
+    angles h_k p_k (h0 = h1 = dt/(2 I), h2 = dt/I per axis); returns (q, p)."""
+    q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
+    q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
+    q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(2, h2 * p2, q0, q1, q2, q3, p0, p1, p2)
+    q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
+    q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
+    return q0, q1, q2, q3, p0, p1, p2
 
-    x_s = X + R(q) l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
-    """
-    # rotation matrix once per body: a matrix-vector product is half the work of a
-    # quaternion rotation, and it is applied to the momentum and every sphere
-    w0, qx, qy, qz = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - w0 * qz)
-    r02 = 2.0 * (qx * qz + w0 * qy)
-    r10 = 2.0 * (qx * qy + w0 * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - w0 * qx)
-    r20 = 2.0 * (qx * qz - w0 * qy)
-    r21 = 2.0 * (qy * qz + w0 * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    am0, am1, am2 = b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2]
-    lx = (r00 * am0 + r10 * am1 + r20 * am2) / b_inertia[b, 0]
-    ly = (r01 * am0 + r11 * am1 + r21 * am2) / b_inertia[b, 1]
-    lz = (r02 * am0 + r12 * am1 + r22 * am2) / b_inertia[b, 2]
-    wx = r00 * lx + r01 * ly + r02 * lz
-    wy = r10 * lx + r11 * ly + r12 * lz
-    wz = r20 * lx + r21 * ly + r22 * lz
-    b_omega[b, 0] = wx
-    b_omega[b, 1] = wy
-    b_omega[b, 2] = wz
+
+@njit(inline="always", cache=True)
+def _rotation_matrix(w0, qx, qy, qz):
+    """Rows of R(q) (body -> world) of the unit quaternion (w, x, y, z), row-major 9-tuple.
+    A matrix-vector product is half the work of a quaternion rotation."""
+    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - w0 * qz), 2.0 * (qx * qz + w0 * qy),
+            2.0 * (qx * qy + w0 * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - w0 * qx),
+            2.0 * (qx * qz - w0 * qy), 2.0 * (qy * qz + w0 * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+
+
+@njit(inline="always", cache=True)
+def _mat_vec(r, x, y, z):
+    """R v for the row-major 9-tuple r."""
+    return (r[0] * x + r[1] * y + r[2] * z, r[3] * x + r[4] * y + r[5] * z,
+            r[6] * x + r[7] * y + r[8] * z)
+
+
+@njit(inline="always", cache=True)
+def _mat_t_vec(r, x, y, z):
+    """R^T v for the row-major 9-tuple r."""
+    return (r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z,
+            r[2] * x + r[5] * y + r[8] * z)
+
+
+@njit(inline="always", cache=True)
+def _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
+                       s_pos, s_vel, s_arm, b_disp2):
+    """Sphere centres, arms and velocities of body b from its rotation matrix r and world
+    omega: x_s = X + R l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2]."""
     px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
     vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
     dmax = 0.0
     for s in range(b_first[b], b_first[b] + b_count[b]):
-        l0, l1, l2 = s_local[s, 0], s_local[s, 1], s_local[s, 2]
-        ax = r00 * l0 + r01 * l1 + r02 * l2
-        ay = r10 * l0 + r11 * l1 + r12 * l2
-        az = r20 * l0 + r21 * l1 + r22 * l2
+        ax, ay, az = _mat_vec(r, s_local[s, 0], s_local[s, 1], s_local[s, 2])
         s_arm[s, 0] = ax
         s_arm[s, 1] = ay
         s_arm[s, 2] = az
@@ -736,6 +768,20 @@ def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_co
     b_disp2[b] = dmax
 
 
+@njit(inline="always", cache=True)
+def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count, s_local,
+                     s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
+    """omega = R I^-1 R^T L of body b, then :func:`_sphere_kinematics`."""
+    r = _rotation_matrix(b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3])
+    lx, ly, lz = _mat_t_vec(r, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
+    wx, wy, wz = _mat_vec(r, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2])
+    b_omega[b, 0] = wx
+    b_omega[b, 1] = wy
+    b_omega[b, 2] = wz
+    _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
+                       s_pos, s_vel, s_arm, b_disp2)
+
+
 @njit(parallel=True, cache=True)
 def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
                       s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
@@ -745,14 +791,24 @@ def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_coun
                          s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
 
 
+@njit(cache=True)
+def inverse_mass_kernel(b_mass, b_inertia, out):
+    """out[b] = (1/m, 1/I_1, 1/I_2, 1/I_3): the integrator multiplies instead of dividing."""
+    for b in range(b_mass.shape[0]):
+        out[b, 0] = 1.0 / b_mass[b]
+        out[b, 1] = 1.0 / b_inertia[b, 0]
+        out[b, 2] = 1.0 / b_inertia[b, 1]
+        out[b, 3] = 1.0 / b_inertia[b, 2]
+
+
 @njit(parallel=True, cache=True)
-def integrate_kernel(chunk, acc, b_first, b_count, b_mass, b_inertia,
-                     b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
-                     b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque, b_disp2,
-                     s_pos, s_vel, s_arm):
+def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, gz, lo, hi,
+                     s_local, s_ref, b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
+                     b_disp2, s_pos, s_vel, s_arm):
     """Gather the body sums of the chunks (zeroing them), advance the bodies one step,
     and compute the sphere kinematics of the next step; returns #bodies outside [lo, hi].
 
+    ``b_inv`` = (1/m, 1/I_1, 1/I_2, 1/I_3) per body (:func:`inverse_mass_kernel`).
     The constant-torque rolling resistances ("standard", "rvd") act as resistances,
     after the other torques acted (trial angular momentum p, trial omega w = I^-1 p):
 
@@ -767,142 +823,141 @@ def integrate_kernel(chunk, acc, b_first, b_count, b_mass, b_inertia,
       or creep). ``b_torque`` reports the slipping pair torques T_r before the limit
       and the stick torque actually applied.
     """
-    nb = b_pos.shape[0]
     nchunk = acc.shape[0]
     nout = 0
-    for b in prange(nb):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        rx = 0.0
-        ry = 0.0
-        rz = 0.0
-        rm = 0.0
-        for c in range(nchunk):
-            fx += acc[c, b, ACC_F]
-            fy += acc[c, b, ACC_F + 1]
-            fz += acc[c, b, ACC_F + 2]
-            tx += acc[c, b, ACC_T]
-            ty += acc[c, b, ACC_T + 1]
-            tz += acc[c, b, ACC_T + 2]
-            rx += acc[c, b, ACC_ROLL]
-            ry += acc[c, b, ACC_ROLL + 1]
-            rz += acc[c, b, ACC_ROLL + 2]
-            rm += acc[c, b, ACC_STICK]
-            for k in range(N_ACC):
-                acc[c, b, k] = 0.0
-        b_force[b, 0] = fx
-        b_force[b, 1] = fy
-        b_force[b, 2] = fz
-        b_torque[b, 0] = tx + rx
-        b_torque[b, 1] = ty + ry
-        b_torque[b, 2] = tz + rz
-        if b_fixed[b]:
-            continue
-        dtm = dt / b_mass[b]
-        vx = b_vel[b, 0] + dtm * fx + dt * gx
-        vy = b_vel[b, 1] + dtm * fy + dt * gy
-        vz = b_vel[b, 2] + dtm * fz + dt * gz
-        b_vel[b, 0] = vx
-        b_vel[b, 1] = vy
-        b_vel[b, 2] = vz
-        px = b_pos[b, 0] + dt * vx
-        py = b_pos[b, 1] + dt * vy
-        pz = b_pos[b, 2] + dt * vz
-        b_pos[b, 0] = px
-        b_pos[b, 1] = py
-        b_pos[b, 2] = pz
-        if not (lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1] and lo[2] <= pz <= hi[2]):
-            nout += 1  # also catches NaN
-        q0, q1, q2, q3 = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
-        qq = (q0, q1, q2, q3)
-        i0, i1, i2 = b_inertia[b, 0], b_inertia[b, 1], b_inertia[b, 2]
-        k0 = 1.0 / i0
-        k1 = 1.0 / i1
-        k2 = 1.0 / i2
-        # body frame: angular momentum after the other torques
-        p0, p1, p2 = geo.quat_rotate_inv(qq, b_angmom[b, 0] + dt * tx, b_angmom[b, 1] + dt * ty,
-                                         b_angmom[b, 2] + dt * tz)
-        rn = math.sqrt(rx * rx + ry * ry + rz * rz)
-        if rn > 0.0:
-            # u: the direction the resistance opposes (-T_r / |T_r|)
-            u0, u1, u2 = geo.quat_rotate_inv(qq, -rx / rn, -ry / rn, -rz / rn)
-            j0, j1, j2 = geo.quat_rotate_inv(qq, dt * rx, dt * ry, dt * rz)
-            a = u0 * p0 * k0 + u1 * p1 * k1 + u2 * p2 * k2
-            bb = u0 * j0 * k0 + u1 * j1 * k1 + u2 * j2 * k2
-            lam = 1.0
-            if a <= 0.0:
-                lam = 0.0
-            elif bb < 0.0 and a + bb < 0.0:
-                lam = -a / bb
-            p0 += lam * j0
-            p1 += lam * j1
-            p2 += lam * j2
-        if rm > 0.0:
-            e0, e1, e2 = p0, p1, p2
-            # stick capacity M against the trial omega w = I^-1 p (body frame)
-            w0 = p0 * k0
-            w1 = p1 * k1
-            w2 = p2 * k2
-            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            cap = dt * rm
-            if p0 * p0 + p1 * p1 + p2 * p2 <= cap * cap:
-                # stick: |I w| / dt <= M, the rotation stops in this step
-                p0 = 0.0
-                p1 = 0.0
-                p2 = 0.0
-            elif wn > 0.0:
-                # slip: the full -M w/|w|, limited so that w.u goes at most to zero
-                u0 = w0 / wn
-                u1 = w1 / wn
-                u2 = w2 / wn
-                bb = cap * (u0 * u0 * k0 + u1 * u1 * k1 + u2 * u2 * k2)
+    for cb in prange(bchunk.shape[0] - 1):
+        for b in range(bchunk[cb], bchunk[cb + 1]):
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            rx = 0.0
+            ry = 0.0
+            rz = 0.0
+            rm = 0.0
+            for c in range(nchunk):
+                fx += acc[c, b, ACC_F]
+                fy += acc[c, b, ACC_F + 1]
+                fz += acc[c, b, ACC_F + 2]
+                tx += acc[c, b, ACC_T]
+                ty += acc[c, b, ACC_T + 1]
+                tz += acc[c, b, ACC_T + 2]
+                rx += acc[c, b, ACC_ROLL]
+                ry += acc[c, b, ACC_ROLL + 1]
+                rz += acc[c, b, ACC_ROLL + 2]
+                rm += acc[c, b, ACC_STICK]
+                for k in range(N_ACC):
+                    acc[c, b, k] = 0.0
+            b_force[b, 0] = fx
+            b_force[b, 1] = fy
+            b_force[b, 2] = fz
+            b_torque[b, 0] = tx + rx
+            b_torque[b, 1] = ty + ry
+            b_torque[b, 2] = tz + rz
+            if b_fixed[b]:
+                continue
+            dtm = dt * b_inv[b, 0]
+            vx = b_vel[b, 0] + dtm * fx + dt * gx
+            vy = b_vel[b, 1] + dtm * fy + dt * gy
+            vz = b_vel[b, 2] + dtm * fz + dt * gz
+            b_vel[b, 0] = vx
+            b_vel[b, 1] = vy
+            b_vel[b, 2] = vz
+            px = b_pos[b, 0] + dt * vx
+            py = b_pos[b, 1] + dt * vy
+            pz = b_pos[b, 2] + dt * vz
+            b_pos[b, 0] = px
+            b_pos[b, 1] = py
+            b_pos[b, 2] = pz
+            if not (lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1] and lo[2] <= pz <= hi[2]):
+                nout += 1  # also catches NaN
+            q0, q1, q2, q3 = b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3]
+            r = _rotation_matrix(q0, q1, q2, q3)
+            k0, k1, k2 = b_inv[b, 1], b_inv[b, 2], b_inv[b, 3]
+            # body frame: angular momentum after the other torques
+            p0, p1, p2 = _mat_t_vec(r, b_angmom[b, 0] + dt * tx, b_angmom[b, 1] + dt * ty,
+                                    b_angmom[b, 2] + dt * tz)
+            rn = math.sqrt(rx * rx + ry * ry + rz * rz)
+            if rn > 0.0:
+                # u: the direction the resistance opposes (-T_r / |T_r|)
+                u0, u1, u2 = _mat_t_vec(r, -rx / rn, -ry / rn, -rz / rn)
+                j0, j1, j2 = _mat_t_vec(r, dt * rx, dt * ry, dt * rz)
+                a = u0 * p0 * k0 + u1 * p1 * k1 + u2 * p2 * k2
+                bb = u0 * j0 * k0 + u1 * j1 * k1 + u2 * j2 * k2
                 lam = 1.0
-                if bb > wn:
-                    lam = wn / bb
-                p0 -= lam * cap * u0
-                p1 -= lam * cap * u1
-                p2 -= lam * cap * u2
-            # the stick torque actually applied, for the diagnostics
-            e0, e1, e2 = geo.quat_rotate(qq, (p0 - e0) / dt, (p1 - e1) / dt, (p2 - e2) / dt)
-            b_torque[b, 0] += e0
-            b_torque[b, 1] += e1
-            b_torque[b, 2] += e2
-        if i0 == i1 and i1 == i2:
-            # spherical top: exact rotation about the constant omega
-            wx, wy, wz = geo.quat_rotate(qq, p0 * k0, p1 * k0, p2 * k0)
-            wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-            if wn > 0.0:
-                ch, sh = _cos_sin(0.5 * wn * dt)
-                sh /= wn
-                q0, q1, q2, q3 = _quat_mul(ch, wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
-        else:
-            h0 = 0.5 * dt * k0
-            h1 = 0.5 * dt * k1
-            h2 = dt * k2
-            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
-            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
-            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(2, h2 * p2, q0, q1, q2, q3, p0, p1, p2)
-            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
-            q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
-        qn = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-        q0 *= qn
-        q1 *= qn
-        q2 *= qn
-        q3 *= qn
-        b_quat[b, 0] = q0
-        b_quat[b, 1] = q1
-        b_quat[b, 2] = q2
-        b_quat[b, 3] = q3
-        lx, ly, lz = geo.quat_rotate((q0, q1, q2, q3), p0, p1, p2)
-        b_angmom[b, 0] = lx
-        b_angmom[b, 1] = ly
-        b_angmom[b, 2] = lz
-        _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                         s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+                if a <= 0.0:
+                    lam = 0.0
+                elif bb < 0.0 and a + bb < 0.0:
+                    lam = -a / bb
+                p0 += lam * j0
+                p1 += lam * j1
+                p2 += lam * j2
+            if rm > 0.0:
+                e0, e1, e2 = p0, p1, p2
+                # stick capacity M against the trial omega w = I^-1 p (body frame)
+                w0 = p0 * k0
+                w1 = p1 * k1
+                w2 = p2 * k2
+                wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+                cap = dt * rm
+                if p0 * p0 + p1 * p1 + p2 * p2 <= cap * cap:
+                    # stick: |I w| / dt <= M, the rotation stops in this step
+                    p0 = 0.0
+                    p1 = 0.0
+                    p2 = 0.0
+                elif wn > 0.0:
+                    # slip: the full -M w/|w|, limited so that w.u goes at most to zero
+                    u0 = w0 / wn
+                    u1 = w1 / wn
+                    u2 = w2 / wn
+                    bb = cap * (u0 * u0 * k0 + u1 * u1 * k1 + u2 * u2 * k2)
+                    lam = 1.0
+                    if bb > wn:
+                        lam = wn / bb
+                    p0 -= lam * cap * u0
+                    p1 -= lam * cap * u1
+                    p2 -= lam * cap * u2
+                # the stick torque actually applied, for the diagnostics
+                e0, e1, e2 = _mat_vec(r, (p0 - e0) / dt, (p1 - e1) / dt, (p2 - e2) / dt)
+                b_torque[b, 0] += e0
+                b_torque[b, 1] += e1
+                b_torque[b, 2] += e2
+            if k0 == k1 and k1 == k2:
+                # spherical top: exact rotation about the constant omega
+                wx, wy, wz = _mat_vec(r, p0 * k0, p1 * k0, p2 * k0)
+                wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+                if wn > 0.0:
+                    ch, sh = _cos_sin(0.5 * wn * dt)
+                    sh /= wn
+                    q0, q1, q2, q3 = _quat_mul(ch, wx * sh, wy * sh, wz * sh, q0, q1, q2, q3)
+            else:
+                h0 = 0.5 * dt * k0
+                h1 = 0.5 * dt * k1
+                h2 = dt * k2
+                q0, q1, q2, q3, p0, p1, p2 = _free_rotation(h0, h1, h2, q0, q1, q2, q3, p0, p1, p2)
+            qn = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+            q0 *= qn
+            q1 *= qn
+            q2 *= qn
+            q3 *= qn
+            b_quat[b, 0] = q0
+            b_quat[b, 1] = q1
+            b_quat[b, 2] = q2
+            b_quat[b, 3] = q3
+            # the new pose: L = R p, omega = R I^-1 p, then the spheres
+            r = _rotation_matrix(q0, q1, q2, q3)
+            lx, ly, lz = _mat_vec(r, p0, p1, p2)
+            b_angmom[b, 0] = lx
+            b_angmom[b, 1] = ly
+            b_angmom[b, 2] = lz
+            wx, wy, wz = _mat_vec(r, p0 * k0, p1 * k1, p2 * k2)
+            b_omega[b, 0] = wx
+            b_omega[b, 1] = wy
+            b_omega[b, 2] = wz
+            _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
+                               s_pos, s_vel, s_arm, b_disp2)
     return nout
 
 
@@ -913,14 +968,15 @@ def integrate_kernel(chunk, acc, b_first, b_count, b_mass, b_inertia,
 def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                    g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
                    wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk,
-                   counts, wgap):
+                   bchunk, b_first, counts, wgap):
     """Rebuild both neighbour lists; returns (status, needed). Lists untouched on overflow."""
     ns = s_pos.shape[0]
     skin = pf[PF_SKIN]
     bucket_start, bucket_sphere, s_cell, s_key, mask = cell_sort_kernel(
         s_pos, 2.0 * pf[PF_RMAX] + skin)
     p4, sbody, skey = sorted_copies_kernel(bucket_sphere, s_pos, s_radius, s_body, s_key)
-    cap = 16
+    # the row width the previous build needed, so that the search normally runs once
+    cap = max(16, pi[PI_CAND_CAP])
     while True:
         cand = np.empty((ns, cap), np.int32)
         pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_sphere,
@@ -934,10 +990,11 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
         if need <= cap:
             break
         cap = need + 8
+    pi[PI_CAND_CAP] = max(pi[PI_CAND_CAP], need + 4)
     if total > nbr.shape[0]:
         return STATUS_OVERFLOW, total
     wall_counts = np.empty(ns, np.int64)
-    wcap = 4
+    wcap = max(4, pi[PI_WALL_CAP])
     while True:
         wcand = np.empty((ns, wcap), np.int32)
         wgap_c = np.empty((ns, wcap))
@@ -951,6 +1008,7 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
         if need <= wcap:
             break
         wcap = need + 4
+    pi[PI_WALL_CAP] = max(pi[PI_WALL_CAP], need + 2)
     if wtotal > wnbr.shape[0]:
         return STATUS_WALL_OVERFLOW, wtotal
     n_old = pi[PI_NOLD]
@@ -979,7 +1037,7 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
         s_ref[i, 0] = s_pos[i, 0]
         s_ref[i, 1] = s_pos[i, 1]
         s_ref[i, 2] = s_pos[i, 2]
-    _balance_chunks(row, chunk.shape[0] - 1, chunk)
+    _balance_chunks(row, s_body, b_first, chunk.shape[0] - 1, chunk, bchunk)
     pi[PI_FORCE_REBUILD] = 0
     pi[PI_NOLD] = ns
     pi[PI_NREBUILD] += 1
@@ -996,7 +1054,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     force, torque, disp2); spheres = (body, material, local, radius, pos, vel, arm, ref,
     old_of_new); walls = (kind, geom, material, group, origin, quat, pivot, vel, omega,
     motion, angle, extent); lists = (row, nbr, hist, touch, o_row, o_nbr, o_hist,
-    o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap);
+    o_touch, wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, bchunk, wgap);
     work = (acc, stats, counts).
     """
     e_star, g_star, damp, mu_s, mu_r = tables
@@ -1006,7 +1064,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     (w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_pivot, g_vel, g_omega,
      g_motion, g_angle, g_extent) = walls
     (row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch, wrow, wnbr, whist, wtouch,
-     ow_row, ow_nbr, ow_hist, ow_touch, chunk, wgap) = lists
+     ow_row, ow_nbr, ow_hist, ow_touch, chunk, bchunk, wgap) = lists
     acc, stats, counts = work
     dt = pf[PF_DT]
     skin = pf[PF_SKIN]
@@ -1020,6 +1078,8 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     nb = b_pos.shape[0]
     kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
                       s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+    b_inv = np.empty((nb, 4))
+    inverse_mass_kernel(b_mass, b_inertia, b_inv)
     for step in range(n_steps):
         if pf[PF_T] >= t_stop - 0.5 * dt:
             return step, STATUS_STOP_TIME, 0
@@ -1042,8 +1102,8 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
             status, need = rebuild_kernel(
                 pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                 g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
-                wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, counts,
-                wgap)
+                wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, bchunk,
+                b_first, counts, wgap)
             if status != STATUS_OK:
                 return step, status, need
             slack = 0.0
@@ -1062,8 +1122,8 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
             # the buffers hold this step's forces: zero them for the next call
             acc[:] = 0.0
             return step, STATUS_OVERLAP, 0
-        nout = integrate_kernel(chunk, acc, b_first, b_count, b_mass,
-                                b_inertia, b_fixed, dt, gx, gy, gz, lo, hi, s_local, s_ref,
+        nout = integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, gz,
+                                lo, hi, s_local, s_ref,
                                 b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
                                 b_disp2, s_pos, s_vel, s_arm)
         if ng > 0:

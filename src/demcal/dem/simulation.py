@@ -85,9 +85,15 @@ class Simulation:
         moved more than skin together (or the fastest body plus the walls).
     threads : int or None: Numba threads (None = Numba's current setting).
     max_chunk_steps : int: the longest compiled call between two Python checks.
+    sort_every : int or None: with at least ``sort_min_bodies`` bodies, sort the bodies in
+        space every this many steps (between chunks): neighbours then sit close in memory
+        and each thread owns one region, so that little data moves between the cores.
+        Body *indices* change then; ``state.body_id`` stays. None = never.
+    sort_min_bodies : int: below this many bodies the order is left alone.
     """
 
-    def __init__(self, model: Model, dt=None, skin=None, threads=None, max_chunk_steps=5000):
+    def __init__(self, model: Model, dt=None, skin=None, threads=None, max_chunk_steps=5000,
+                 sort_every=2000, sort_min_bodies=256):
         from demcal.dem import _kernels as K
 
         if not isinstance(model, Model):
@@ -112,6 +118,12 @@ class Simulation:
         self.skin = check_range("skin", skin, 0.0, None, lo_open=True)
         self.threads = configure_threading(threads)
         self.max_chunk_steps = int(max_chunk_steps)
+        if sort_every is not None:
+            sort_every = int(check_range("sort_every", sort_every, 1))
+        self.sort_every = sort_every
+        self.sort_min_bodies = int(check_range("sort_min_bodies", sort_min_bodies, 2))
+        self._last_sort = -(10 ** 18)
+        self.n_sorts = 0
         self.state = State()
         self.state.walls = model.walls.copy()
         self._ops: list[_Op] = []
@@ -165,6 +177,7 @@ class Simulation:
         self._ow_row = np.zeros(ns + 1, np.int64)
         self._alloc_slots(cap, wcap)
         self._chunk = np.zeros(self._nchunk + 1, np.int64)
+        self._bchunk = np.zeros(self._nchunk + 1, np.int64)
         self._old_of_new = np.arange(ns, dtype=np.int64)
         self._alloc_work()
 
@@ -272,6 +285,45 @@ class Simulation:
         self._pi[K.PI_NOLD] = ns_old
         self._pi[K.PI_FORCE_REBUILD] = 2
 
+    def sort_bodies(self, order=None):
+        """Reorder the bodies now, keeping every contact history; ``state.body_id`` stays.
+
+        ``order`` (new body k = old body order[k]) or, by default, the spatial order used
+        every ``sort_every`` steps: coarse cells of two neighbour-cell widths, the axis of
+        the largest extent of the bodies most significant, so that the equal-work ranges
+        of the threads are slabs across that axis and neighbours within a slab are close
+        in memory."""
+        st = self.state
+        if order is not None:
+            self._permute(np.asarray(order, dtype=np.int64))
+            return
+        if st.n_bodies < 2:
+            return
+        p = st.body_pos
+        ok = np.all(np.isfinite(p), axis=1)
+        lo = p[ok].min(axis=0) if ok.any() else np.zeros(3)
+        ext = (p[ok].max(axis=0) - lo) if ok.any() else np.ones(3)
+        h = 2.0 * (2.0 * float(self._pf[self._K.PF_RMAX]) + self.skin)
+        c = np.floor((np.where(ok[:, None], p, lo) - lo) / h).astype(np.int64)
+        ax = np.argsort(ext)  # ascending: lexsort takes its last key as the primary
+        order = np.lexsort((c[:, ax[0]], c[:, ax[1]], c[:, ax[2]]))
+        self._last_sort = self.step_count
+        if not np.array_equal(order, np.arange(st.n_bodies)):
+            self._permute(order)
+
+    def _permute(self, order):
+        saved = self._save_list()
+        old_sphere = self.state.permute_bodies(order)
+        self._restore_list(saved, old_sphere)
+        self._alloc_work()
+        self._refresh_kinematics()
+        self.n_sorts += 1
+
+    def _maybe_sort(self):
+        if (self.sort_every is not None and self.state.n_bodies >= self.sort_min_bodies
+                and self.step_count - self._last_sort >= self.sort_every):
+            self.sort_bodies()
+
     # --- operations ---------------------------------------------------------------------
     def attach(self, operation, every=None, steps=None, at_start=False):
         """Run ``operation(sim)`` every ``every`` seconds or every ``steps`` steps.
@@ -346,7 +398,7 @@ class Simulation:
         lists = (self._row, self._nbr, self._hist, self._touch, self._o_row, self._o_nbr,
                  self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
                  self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
-                 self._chunk, self._wgap)
+                 self._chunk, self._bchunk, self._wgap)
         work = (self._acc, self._stats, self._counts)
         del K
         return bodies, spheres, walls, lists, work
@@ -422,6 +474,7 @@ class Simulation:
             n = max(1, s_next - self.step_count)
             if t_next <= self.t + 0.5 * self.dt:
                 t_next = self.t + self.dt
+            self._maybe_sort()
             done, status, info = self._run_chunk(n, t_next)
             self._refresh_kinematics()
             if status == K.STATUS_OVERLAP:

@@ -19,7 +19,13 @@ class State:
     body_omega (nb, 3) [rad/s] (derived from the angular momentum each step);
     body_mass (nb,) [kg]; body_inertia (nb, 3) [kg m^2] principal moments;
     body_template (nb,) int; body_first, body_count (nb,) sphere range;
-    body_fixed (nb,) int8; body_force, body_torque (nb, 3) [N], [N m] of the last step.
+    body_fixed (nb,) int8; body_force, body_torque (nb, 3) [N], [N m] of the last step;
+    body_id (nb,) int64, a body's stable identity (0, 1, 2... in order of insertion).
+
+    A body's *index* is its row in these arrays. A :class:`Simulation` of many bodies
+    sorts them in space now and then (:meth:`permute_bodies`, for memory locality and
+    so that each thread owns a region), so keep ``body_id`` (and :meth:`index_of`), not
+    an index, to follow a body through a run.
 
     Spheres
     -------
@@ -49,6 +55,8 @@ class State:
         self.body_force = z3.copy()
         self.body_torque = z3.copy()
         self.body_disp2 = np.zeros(0)
+        self.body_id = np.zeros(0, np.int64)
+        self._next_id = 0
         self.body_principal_quat = np.zeros((0, 4))  # template's principal -> template
         self.sphere_body = np.zeros(0, np.int64)
         self.sphere_material = np.zeros(0, np.int32)
@@ -97,7 +105,7 @@ class State:
     _BODY_FIELDS = ("body_pos", "body_vel", "body_quat_principal", "body_principal_quat",
                     "body_angmom", "body_omega", "body_mass", "body_inertia", "body_imin",
                     "body_template", "body_count", "body_fixed", "body_force", "body_torque",
-                    "body_disp2")
+                    "body_disp2", "body_id")
     _SPHERE_FIELDS = ("sphere_body", "sphere_material", "sphere_local", "sphere_radius",
                       "sphere_pos", "sphere_vel", "sphere_arm", "sphere_ref")
 
@@ -115,6 +123,38 @@ class State:
         self.sphere_body = np.ascontiguousarray(new_body[self.sphere_body])
         self.body_first = np.concatenate([[0], np.cumsum(self.body_count)[:-1]]).astype(np.int64)
         return old_sphere
+
+    def permute_bodies(self, order):
+        """Reorder the bodies: new body k is old body ``order[k]`` (a permutation).
+
+        Spheres follow their bodies (still contiguous per body). Returns the old sphere
+        index of each new sphere (for carrying the contact history)."""
+        order = np.asarray(order, dtype=np.int64)
+        if order.shape != (self.n_bodies,) or not np.array_equal(np.sort(order),
+                                                                 np.arange(self.n_bodies)):
+            raise ValueError("order must be a permutation of the body indices")
+        first, count = self.body_first[order], self.body_count[order]
+        old_sphere = (np.repeat(first - np.concatenate([[0], np.cumsum(count)[:-1]]), count)
+                      + np.arange(int(count.sum()), dtype=np.int64))
+        for name in self._BODY_FIELDS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        new_body = np.empty(self.n_bodies, np.int64)
+        new_body[order] = np.arange(self.n_bodies)
+        for name in self._SPHERE_FIELDS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[old_sphere]))
+        self.sphere_body = np.ascontiguousarray(new_body[self.sphere_body])
+        self.body_first = np.concatenate([[0], np.cumsum(self.body_count)[:-1]]).astype(np.int64)
+        return old_sphere
+
+    def index_of(self, body_id):
+        """Current indices of the bodies with stable ids ``body_id`` (KeyError if gone)."""
+        ids = np.atleast_1d(np.asarray(body_id, dtype=np.int64))
+        where = {int(b): k for k, b in enumerate(self.body_id)}
+        try:
+            out = np.array([where[int(b)] for b in ids], dtype=np.int64)
+        except KeyError as exc:
+            raise KeyError(f"no body with id {exc.args[0]} (removed?)") from None
+        return out if np.ndim(body_id) else int(out[0])
 
     def _append(self, name, values):
         setattr(self, name, np.ascontiguousarray(np.concatenate([getattr(self, name), values])))
@@ -158,6 +198,8 @@ class State:
         self._append("body_force", np.zeros((n, 3)))
         self._append("body_torque", np.zeros((n, 3)))
         self._append("body_disp2", np.zeros(n))
+        self._append("body_id", np.arange(self._next_id, self._next_id + n, dtype=np.int64))
+        self._next_id += n
         sb, sm, sl, sr = [], [], [], []
         for k, t in enumerate(template_ids):
             tp = templates[t]
