@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "physics"))
-from _helpers import Simulation, builder, walls  # noqa: E402
+from _helpers import GRAIN_RADII, Simulation, builder, walls  # noqa: E402
 
 from demcal.dem import Material, ModelBuilder, SimulationError  # noqa: E402
 from demcal.dem.materials import beta_from_restitution, restitution_from_beta  # noqa: E402
@@ -195,6 +195,50 @@ def test_permute_bodies_moves_spheres_with_their_body():
         st.permute_bodies([0, 0, 1])
     with pytest.raises(KeyError, match="id 7"):
         st.index_of(7)
+
+
+def _rain(skin=None):
+    """Grains dropped onto a floor: many contacts open and close while bodies move fast."""
+    from _helpers import GRAIN_CENTRES, floor
+
+    b = builder("rvd", e=0.5, mu=0.5, mu_r=0.05, gravity=(0, 0, -9.81))
+    floor(b)
+    t = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+    rng = np.random.default_rng(3)
+    for k in range(12):
+        q = rng.normal(size=4)
+        b.add_body(t, (0.004 * (k % 3), 0.004 * (k // 3 % 2), 0.003 + 0.004 * k),
+                   quat=q / np.linalg.norm(q), velocity=(0, 0, -2.0))
+    return Simulation(b.finalize(), skin=skin)
+
+
+def test_adaptive_skin_follows_the_motion_and_misses_no_contact():
+    """The adaptive skin grows while grains fall and shrinks once they rest, and the
+    trajectories equal those of a fixed skin (< 1e-9 m): a build that came too late
+    (a contact missed for a few steps) would move a grain by micrometres."""
+    fixed = _rain(skin=0.5e-3)
+    fixed.run(0.12)
+    sim = _rain()
+    r_min = float(GRAIN_RADII.min())
+    skins = []
+    for t_end in np.linspace(0.01, 0.12, 12):
+        sim.run(t_end)
+        skins.append(sim.skin)
+    np.testing.assert_allclose(sim.state.body_pos, fixed.state.body_pos, rtol=0, atol=1e-9)
+    assert max(skins) > 0.7 * r_min  # falling: thicker than the starting skin
+    assert all(0.1 * r_min - 1e-12 <= s <= 1.5 * r_min + 1e-12 for s in skins)
+    from _helpers import GRAIN_CENTRES, floor
+
+    b = builder("rvd", gravity=(0, 0, -9.81))
+    floor(b)
+    t = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+    b.add_body(t, (0, 0, float(GRAIN_RADII.max())))  # a grain lying on the floor
+    rest = Simulation(b.finalize())
+    rest.run(0.05)  # at rest: one build with the thinnest skin, then none
+    assert rest.skin == pytest.approx(0.1 * r_min)
+    n = rest.n_rebuilds
+    rest.run(0.1)
+    assert rest.n_rebuilds == n
 
 
 def test_stops_with_a_reason():

@@ -72,13 +72,20 @@ PF_HI = 10  # 10, 11, 12
 PF_T = 13
 PF_WALL_DISP = 14  # accumulated wall displacement bound since the last build [m]
 PF_RMAX = 15
-N_PF = 16
+# adaptive skin: bounds [m] and the ratio K [m] of a list build's cost to the cost per
+# step of one metre of skin (PF_SKIN_MIN == PF_SKIN_MAX: a fixed skin)
+PF_SKIN_MIN, PF_SKIN_MAX, PF_SKIN_K = 16, 17, 18
+N_PF = 19
 # int params (pi)
 PI_ROLL, PI_CLIP, PI_FORCE_REBUILD, PI_NOLD, PI_NCHUNK, PI_NREBUILD = 0, 1, 2, 3, 4, 5
 PI_NSTEP = 6
 PI_CAND_CAP = 7  # candidates per sphere the last builds needed (0 = not yet known)
 PI_WALL_CAP = 8  # wall candidates per sphere likewise
-N_PI = 9
+PI_BUILD_STEP = 9  # step count at the last list build
+N_PI = 10
+
+#: the adaptive skin may shrink after this many steps without a build
+SKIN_SHRINK_AFTER = 1000
 # columns of the per-body force accumulators acc (nchunk, nbodies, N_ACC)
 ACC_F, ACC_T, ACC_ROLL, ACC_STICK = 0, 3, 6, 9
 N_ACC = 10
@@ -405,8 +412,8 @@ def _balance_chunks(row, s_body, b_first, nchunk, chunk, bchunk):
 
 
 @njit(parallel=True, cache=True)
-def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, slack,
-                 s_pos, s_vel, s_arm,
+def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
+                 b_disp2, s_pos, s_vel, s_arm,
                  s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
                  w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
                  e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
@@ -427,6 +434,11 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
     the integrator's gather to one row per body and chunk (7x less than per sphere for
     the wheat grain, and 7x less memory shared between the threads).
     The buffers are zero on entry (the integrator zeroes what it reads).
+
+    A wall slot not in contact is skipped while its build-time gap exceeds the distance
+    the sphere's body moved since the build (sqrt ``b_disp2``) plus the walls' motion
+    bound ``wall_disp`` [m] (< 0: the lists were built this step, nothing moved): most
+    spheres of a resting heap then never compute a closest point.
     """
     nchunk = chunk.shape[0] - 1
     for c in prange(nchunk):
@@ -569,6 +581,9 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 acc[c, bj, ACC_T] += tjx
                 acc[c, bj, ACC_T + 1] += tjy
                 acc[c, bj, ACC_T + 2] += tjz
+            slack = 0.0
+            if wall_disp >= 0.0 and wrow[i + 1] > wrow[i]:
+                slack = math.sqrt(b_disp2[bi]) + wall_disp
             for k in range(wrow[i], wrow[i + 1]):
                 if wgap[k] > slack and not wtouch[k]:
                     continue  # it cannot have closed its build-time gap yet
@@ -1098,19 +1113,36 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
                     d2 = v
         d1 = math.sqrt(d1)
         d2 = math.sqrt(d2)
-        if pi[PI_FORCE_REBUILD] != 0 or d1 + max(d2, pf[PF_WALL_DISP]) > skin:
+        bound = d1 + max(d2, pf[PF_WALL_DISP])
+        rebuild = pi[PI_FORCE_REBUILD] != 0 or bound > skin
+        since = pi[PI_NSTEP] - pi[PI_BUILD_STEP]
+        adaptive = pf[PF_SKIN_MAX] > pf[PF_SKIN_MIN]
+        old_skin = skin
+        if adaptive and pi[PI_FORCE_REBUILD] == 0 and since > 0:
+            # the skin that balances builds against list length at the present rate of
+            # motion (cost ~ a s + R rate / s is least at s = sqrt(R/a rate))
+            want = min(max(math.sqrt(pf[PF_SKIN_K] * bound / since), pf[PF_SKIN_MIN]),
+                       pf[PF_SKIN_MAX])
+            if not rebuild and since >= SKIN_SHRINK_AFTER and want < 0.5 * skin:
+                rebuild = True  # a resting heap: a thinner skin pays for one build
+            if rebuild:
+                pf[PF_SKIN] = want
+                skin = want
+        if rebuild:
             status, need = rebuild_kernel(
                 pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                 g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
                 wrow, wnbr, whist, wtouch, ow_row, ow_nbr, ow_hist, ow_touch, chunk, bchunk,
                 b_first, counts, wgap)
             if status != STATUS_OK:
+                pf[PF_SKIN] = old_skin  # the lists are untouched: they hold the old skin
                 return step, status, need
-            slack = 0.0
+            pi[PI_BUILD_STEP] = pi[PI_NSTEP]
+            wall_disp = -1.0
         else:
-            slack = d1 + pf[PF_WALL_DISP]
-        force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, slack,
-                     s_pos, s_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
+            wall_disp = pf[PF_WALL_DISP]
+        force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
+                     b_disp2, s_pos, s_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
                      b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
                      g_pivot, g_omega,
                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,

@@ -25,6 +25,13 @@ from demcal.errors import InputError, check_range
 
 _THREADING_DONE = False
 
+#: bounds of the adaptive skin, in units of the smallest sphere radius
+SKIN_MIN, SKIN_MAX = 0.1, 1.5
+#: cost of one list build over the cost per step of one metre of skin [m]: measured on
+#: the funnel case (4165 spheres: a build 1.9 ms; forces 45 us/step for a 0.63 mm skin
+#: over the skin-free list -> 1.9e-3 / (45e-6 / 0.63e-3) = 0.027 m)
+SKIN_COST_RATIO = 0.027
+
 
 def configure_threading(threads=None):
     """Prefer Numba's OpenMP threading layer (25-30 % faster than TBB on this workload).
@@ -80,9 +87,13 @@ class Simulation:
     model : Model from :meth:`ModelBuilder.finalize`
     dt : float [s] or None: None = 20 % of the Rayleigh step of the smallest sphere.
         A warning is issued above 40 % of it.
-    skin : float [m] or None: Verlet skin of the neighbour lists (None = 0.7 x smallest
-        radius). Lists are rebuilt when the two bodies that moved most since the last build
-        moved more than skin together (or the fastest body plus the walls).
+    skin : float [m] or None: Verlet skin of the neighbour lists, fixed; None = adaptive,
+        between 0.1 and 1.5 x the smallest radius (0.7 x at the start): at each build the
+        skin that balances the cost of builds against the length of the lists at the
+        present rate of motion, s = sqrt(K rate) (K = SKIN_COST_RATIO), and a resting
+        system rebuilds once with a thinner skin. Lists are rebuilt when the two bodies that
+        moved most since the last build moved more than the skin together (or the fastest
+        body plus the walls): the lists are exact whatever the skin.
     threads : int or None: Numba threads (None = Numba's current setting).
     max_chunk_steps : int: the longest compiled call between two Python checks.
     sort_every : int or None: with at least ``sort_min_bodies`` bodies, sort the bodies in
@@ -113,9 +124,14 @@ class Simulation:
                 f"step {t_r:.3g} s (above {100 * WARN_FRACTION:.0f} %); contacts may be "
                 "unstable", RuntimeWarning, stacklevel=2)
         r_min = model.min_sphere_radius()
+        r_ref = r_min if math.isfinite(r_min) else 1e-3 / 0.7
         if skin is None:
-            skin = 0.7 * r_min if math.isfinite(r_min) else 1e-3
-        self.skin = check_range("skin", skin, 0.0, None, lo_open=True)
+            self._skin_range = (SKIN_MIN * r_ref, SKIN_MAX * r_ref)
+            skin = 0.7 * r_ref
+        else:
+            skin = check_range("skin", skin, 0.0, None, lo_open=True)
+            self._skin_range = (skin, skin)
+        self._skin0 = float(skin)
         self.threads = configure_threading(threads)
         self.max_chunk_steps = int(max_chunk_steps)
         if sort_every is not None:
@@ -148,7 +164,9 @@ class Simulation:
         m = self.model
         pf = np.zeros(K.N_PF)
         pf[K.PF_DT] = self.dt
-        pf[K.PF_SKIN] = self.skin
+        pf[K.PF_SKIN] = self._skin0
+        pf[K.PF_SKIN_MIN], pf[K.PF_SKIN_MAX] = self._skin_range
+        pf[K.PF_SKIN_K] = SKIN_COST_RATIO
         pf[K.PF_GX:K.PF_GZ + 1] = m.gravity
         pf[K.PF_ETA_R] = m.rolling_damping
         pf[K.PF_MAX_OVERLAP] = m.max_overlap_ratio
@@ -303,7 +321,7 @@ class Simulation:
         ok = np.all(np.isfinite(p), axis=1)
         lo = p[ok].min(axis=0) if ok.any() else np.zeros(3)
         ext = (p[ok].max(axis=0) - lo) if ok.any() else np.ones(3)
-        h = 2.0 * (2.0 * float(self._pf[self._K.PF_RMAX]) + self.skin)
+        h = 2.0 * (2.0 * float(self._pf[self._K.PF_RMAX]) + self._skin0)
         c = np.floor((np.where(ok[:, None], p, lo) - lo) / h).astype(np.int64)
         ax = np.argsort(ext)  # ascending: lexsort takes its last key as the primary
         order = np.lexsort((c[:, ax[0]], c[:, ax[1]], c[:, ax[2]]))
@@ -339,6 +357,11 @@ class Simulation:
         s0 = self.step_count + (0 if at_start or steps is None else steps)
         self._ops.append(_Op(operation, every, steps, t0, s0))
         return operation
+
+    @property
+    def skin(self) -> float:
+        """The Verlet skin [m] of the current neighbour lists."""
+        return float(self._pf[self._K.PF_SKIN])
 
     @property
     def t(self) -> float:
