@@ -413,7 +413,7 @@ def _balance_chunks(row, s_body, b_first, nchunk, chunk, bchunk):
 
 @njit(parallel=True, cache=True)
 def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
-                 b_disp2, s_pos, s_vel, s_arm,
+                 b_disp2, s_pos, b_vel, s_arm,
                  s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
                  w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
                  e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
@@ -453,6 +453,8 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
             mi = s_material[i]
             bi = s_body[i]
             wix, wiy, wiz = b_omega[bi, 0], b_omega[bi, 1], b_omega[bi, 2]
+            vix, viy, viz = b_vel[bi, 0], b_vel[bi, 1], b_vel[bi, 2]
+            eix, eiy, eiz = s_arm[i, 0], s_arm[i, 1], s_arm[i, 2]
             fix = 0.0
             fiy = 0.0
             fiz = 0.0
@@ -499,9 +501,17 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 ajz = nz * lj
                 bj = s_body[j]
                 wjx, wjy, wjz = b_omega[bj, 0], b_omega[bj, 1], b_omega[bj, 2]
-                vx = (s_vel[i, 0] + wiy * aiz - wiz * aiy) - (s_vel[j, 0] + wjy * ajz - wjz * ajy)
-                vy = (s_vel[i, 1] + wiz * aix - wix * aiz) - (s_vel[j, 1] + wjz * ajx - wjx * ajz)
-                vz = (s_vel[i, 2] + wix * aiy - wiy * aix) - (s_vel[j, 2] + wjx * ajy - wjy * ajx)
+                # arms from each body's centre of mass to the contact point; the contact
+                # point velocities V + omega x arm (sphere velocities are not stored)
+                cix = eix + aix
+                ciy = eiy + aiy
+                ciz = eiz + aiz
+                ex = s_arm[j, 0] + ajx
+                ey = s_arm[j, 1] + ajy
+                ez = s_arm[j, 2] + ajz
+                vx = (vix + wiy * ciz - wiz * ciy) - (b_vel[bj, 0] + wjy * ez - wjz * ey)
+                vy = (viy + wiz * cix - wix * ciz) - (b_vel[bj, 1] + wjz * ex - wjx * ez)
+                vz = (viz + wix * ciy - wiy * cix) - (b_vel[bj, 2] + wjx * ey - wjy * ex)
                 mj = s_material[j]
                 m_i = b_mass[bi]
                 m_j = b_mass[bj]
@@ -527,10 +537,6 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 acc[c, bj, ACC_F] -= fx
                 acc[c, bj, ACC_F + 1] -= fy
                 acc[c, bj, ACC_F + 2] -= fz
-                # arm from body j's centre of mass to the contact point
-                ex = s_arm[j, 0] + ajx
-                ey = s_arm[j, 1] + ajy
-                ez = s_arm[j, 2] + ajz
                 tjx = -(ey * fz - ez * fy)
                 tjy = -(ez * fx - ex * fz)
                 tjz = -(ex * fy - ey * fx)
@@ -538,10 +544,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                     mr = mu_r[mi, mj]
                     if roll == ROLL_STANDARD:
                         arm_j = math.sqrt(ex * ex + ey * ey + ez * ez)
-                        ex = s_arm[i, 0] + aix
-                        ey = s_arm[i, 1] + aiy
-                        ez = s_arm[i, 2] + aiz
-                        arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
+                        arm_i = math.sqrt(cix * cix + ciy * ciy + ciz * ciz)
                         # capacities; the integrator acts against each body's trial omega
                         ric += standard_rolling_law(fn, mr, arm_i)
                         acc[c, bj, ACC_STICK] += standard_rolling_law(fn, mr, arm_j)
@@ -608,9 +611,12 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 g = w_group[w]
                 pvx, pvy, pvz = wall_point_velocity(g, xi + aix, yi + aiy, zi + aiz, g_vel,
                                                     g_pivot, g_omega)
-                vx = s_vel[i, 0] + wiy * aiz - wiz * aiy - pvx
-                vy = s_vel[i, 1] + wiz * aix - wix * aiz - pvy
-                vz = s_vel[i, 2] + wix * aiy - wiy * aix - pvz
+                cix = eix + aix
+                ciy = eiy + aiy
+                ciz = eiz + aiz
+                vx = vix + wiy * ciz - wiz * ciy - pvx
+                vy = viy + wiz * cix - wix * ciz - pvy
+                vz = viz + wix * ciy - wiy * cix - pvz
                 mj = w_material[w]
                 m_eff = b_mass[bi]
                 fn, ftx, fty, ftz, sx, sy, sz, s_n = hertz_mindlin_law(
@@ -633,10 +639,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 if roll != ROLL_NONE:
                     mr = mu_r[mi, mj]
                     if roll == ROLL_STANDARD:
-                        ex = s_arm[i, 0] + aix
-                        ey = s_arm[i, 1] + aiy
-                        ez = s_arm[i, 2] + aiz
-                        arm_i = math.sqrt(ex * ex + ey * ey + ez * ez)
+                        arm_i = math.sqrt(cix * cix + ciy * ciy + ciz * ciz)
                         ric += standard_rolling_law(fn, mr, arm_i)
                     else:
                         gwx, gwy, gwz = g_omega[g, 0], g_omega[g, 1], g_omega[g, 2]
@@ -664,7 +667,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
             if nhit == ncontact + nwall:
                 continue  # no contact of sphere i: nothing to add (most spheres in flight)
             # sphere i's sums to its body: torque about the centre of mass
-            ex, ey, ez = s_arm[i, 0], s_arm[i, 1], s_arm[i, 2]
+            ex, ey, ez = eix, eiy, eiz
             acc[c, bi, ACC_F] += fix
             acc[c, bi, ACC_F + 1] += fiy
             acc[c, bi, ACC_F + 2] += fiz
@@ -754,9 +757,11 @@ def _mat_t_vec(r, x, y, z):
 
 @njit(inline="always", cache=True)
 def _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                       s_pos, s_vel, s_arm, b_disp2):
+                       s_pos, s_vel, s_arm, b_disp2, with_vel):
     """Sphere centres, arms and velocities of body b from its rotation matrix r and world
-    omega: x_s = X + R l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2]."""
+    omega: x_s = X + R l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
+    ``with_vel`` False skips v_s: the force kernel uses V + omega x arm of the bodies, and
+    the sphere velocities are refreshed for the user between chunks."""
     px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
     vx, vy, vz = b_vel[b, 0], b_vel[b, 1], b_vel[b, 2]
     dmax = 0.0
@@ -771,9 +776,10 @@ def _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local
         s_pos[s, 0] = x
         s_pos[s, 1] = y
         s_pos[s, 2] = z
-        s_vel[s, 0] = vx + wy * az - wz * ay
-        s_vel[s, 1] = vy + wz * ax - wx * az
-        s_vel[s, 2] = vz + wx * ay - wy * ax
+        if with_vel:
+            s_vel[s, 0] = vx + wy * az - wz * ay
+            s_vel[s, 1] = vy + wz * ax - wx * az
+            s_vel[s, 2] = vz + wx * ay - wy * ax
         dx = x - s_ref[s, 0]
         dy = y - s_ref[s, 1]
         dz = z - s_ref[s, 2]
@@ -794,7 +800,7 @@ def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_co
     b_omega[b, 1] = wy
     b_omega[b, 2] = wz
     _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                       s_pos, s_vel, s_arm, b_disp2)
+                       s_pos, s_vel, s_arm, b_disp2, True)
 
 
 @njit(parallel=True, cache=True)
@@ -972,7 +978,7 @@ def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, 
             b_omega[b, 1] = wy
             b_omega[b, 2] = wz
             _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                               s_pos, s_vel, s_arm, b_disp2)
+                               s_pos, s_vel, s_arm, b_disp2, False)
     return nout
 
 
@@ -1142,7 +1148,7 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
         else:
             wall_disp = pf[PF_WALL_DISP]
         force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
-                     b_disp2, s_pos, s_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
+                     b_disp2, s_pos, b_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
                      b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
                      g_pivot, g_omega,
                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
