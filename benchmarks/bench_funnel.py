@@ -8,12 +8,14 @@ then prints wall times, sphere-steps/s and the ratio LIGGGHTS / demcal.
 
 On a shared machine repeat and compare ratios; LIGGGHTS' cpu_s is printed too.
 
-Measured 2026-12-13 on the project's 2-core AMD EPYC machine (load ~1.5 from other
-work), full case (281232 steps, 4144 spheres at the end), rolling model rvd (= cdt):
-demcal 1 thread 78.9 s wall (12.6e6 sphere-steps/s), 2 threads 59.8 s (16.6e6);
-LIGGGHTS 3.8 (1 process, same window) 194.9 s -> ratio 2.5 (1 thread), 3.3 (2 threads).
-Under heavy load (6-8 on 2 cores) the 2-thread run degrades badly: every parallel
-region waits for a descheduled thread; use threads=1 per process in campaigns.
+Measured 2026-12-13 on the project's 2-core AMD EPYC machine, full case (281232 steps,
+~4150 spheres at the end), rolling model rvd (= cdt), three runs of this script at
+cb97eee: demcal 1 thread 58.0-62.6 s (1.7e7 sphere-steps/s), 2 threads 40.4-51.2 s;
+LIGGGHTS 3.8 (1 process, same script) 190.7 s -> ratio 3.29 (1 thread), 4.11 (2 threads).
+The 2-thread figure moves by +-20 % from one process to the next on these virtual
+machines (35-51 s for the same code); repeat it. Under heavy load two threads degrade
+badly (every parallel region waits for a descheduled thread): campaigns use threads=1
+per process. History of the figures and the profile: docs/engine.md.
 """
 
 from __future__ import annotations

@@ -256,8 +256,13 @@ class Simulation:
 
     def remove_bodies(self, index):
         """Delete bodies ``index``; the other contacts keep their history."""
+        self._reindex(lambda: self.state.remove_bodies(index))
+
+    def _reindex(self, change):
+        """Apply ``change()`` (a state change returning the old sphere index of each new
+        sphere) and carry the contact history through it."""
         saved = self._save_list()
-        old_sphere = self.state.remove_bodies(index)
+        old_sphere = change()
         self._restore_list(saved, old_sphere)
         self._alloc_work()
         self._refresh_kinematics()
@@ -330,11 +335,7 @@ class Simulation:
             self._permute(order)
 
     def _permute(self, order):
-        saved = self._save_list()
-        old_sphere = self.state.permute_bodies(order)
-        self._restore_list(saved, old_sphere)
-        self._alloc_work()
-        self._refresh_kinematics()
+        self._reindex(lambda: self.state.permute_bodies(order))
         self.n_sorts += 1
 
     def _maybe_sort(self):

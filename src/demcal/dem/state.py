@@ -115,14 +115,17 @@ class State:
         keep[np.asarray(index, dtype=np.int64)] = False
         skeep = keep[self.sphere_body]
         old_sphere = np.nonzero(skeep)[0]
-        new_body = np.cumsum(keep) - 1
+        self._take(keep, old_sphere, np.cumsum(keep) - 1)
+        return old_sphere
+
+    def _take(self, body_rows, sphere_rows, new_body):
+        """Keep/reorder body rows and sphere rows; new_body maps old -> new body index."""
         for name in self._BODY_FIELDS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[body_rows]))
         for name in self._SPHERE_FIELDS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[skeep]))
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[sphere_rows]))
         self.sphere_body = np.ascontiguousarray(new_body[self.sphere_body])
         self.body_first = np.concatenate([[0], np.cumsum(self.body_count)[:-1]]).astype(np.int64)
-        return old_sphere
 
     def permute_bodies(self, order):
         """Reorder the bodies: new body k is old body ``order[k]`` (a permutation).
@@ -136,14 +139,9 @@ class State:
         first, count = self.body_first[order], self.body_count[order]
         old_sphere = (np.repeat(first - np.concatenate([[0], np.cumsum(count)[:-1]]), count)
                       + np.arange(int(count.sum()), dtype=np.int64))
-        for name in self._BODY_FIELDS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         new_body = np.empty(self.n_bodies, np.int64)
         new_body[order] = np.arange(self.n_bodies)
-        for name in self._SPHERE_FIELDS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[old_sphere]))
-        self.sphere_body = np.ascontiguousarray(new_body[self.sphere_body])
-        self.body_first = np.concatenate([[0], np.cumsum(self.body_count)[:-1]]).astype(np.int64)
+        self._take(order, old_sphere, new_body)
         return old_sphere
 
     def index_of(self, body_id):
