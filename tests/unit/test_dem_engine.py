@@ -241,6 +241,31 @@ def test_adaptive_skin_follows_the_motion_and_misses_no_contact():
     assert rest.n_rebuilds == n
 
 
+def _approach(skin=None):
+    """A grain at rest, and a sphere sliding slowly at it over a frictionless floor: the
+    skin thins while nothing moves fast, then a new contact must be found in time."""
+    from _helpers import GRAIN_CENTRES, floor
+
+    b = builder("rvd", mu_wall=0.0, mu_r_wall=0.0, gravity=(0, 0, -9.81))
+    floor(b)
+    t = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+    s = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, float(GRAIN_RADII.max())))
+    # 1.5 mm gap to the grain's end sphere (centre at x = 2.61 mm, radius 0.9 mm)
+    b.add_body(s, (2.61e-3 + 0.9e-3 + 1.5e-3 + 1e-3, 0, 1e-3), velocity=(-0.05, 0, 0))
+    return Simulation(b.finalize(), skin=skin)
+
+
+def test_adaptive_skin_finds_a_slow_new_contact_after_thinning():
+    fixed = _approach(skin=0.5e-3)
+    fixed.run(0.06)
+    sim = _approach()
+    sim.run(0.06)  # one compiled chunk of 5000 steps holds the thinning and the contact
+    assert sim.skin < 0.3e-3
+    assert abs(fixed.state.body_vel[1, 0] + 0.05) > 0.01  # the sphere did hit the grain
+    np.testing.assert_allclose(sim.state.body_pos, fixed.state.body_pos, rtol=0, atol=1e-9)
+
+
 def test_stops_with_a_reason():
     b = builder(gravity=(0, 0, -9.81), domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)))
     t = b.add_sphere_template(1e-3, "wheat")
