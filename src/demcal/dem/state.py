@@ -29,7 +29,9 @@ class State:
 
     Spheres
     -------
-    sphere_pos, sphere_vel (ns, 3); sphere_radius (ns,) [m]; sphere_body (ns,) int;
+    sphere_pos, sphere_vel (ns, 3) (sphere_vel is refreshed between compiled chunks: the
+    force kernel forms contact velocities from the bodies); sphere_radius (ns,) [m];
+    sphere_body (ns,) int;
     sphere_material (ns,) int32; sphere_local (ns, 3) [m] centre in the principal frame.
 
     Walls
