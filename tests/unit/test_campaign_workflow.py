@@ -200,3 +200,48 @@ def _no_piles(**kw):
     if kw["seed"] % 200 == 0:  # every other design point
         r["angle_of_repose_deg"] = float("nan")
     return r
+
+
+def _shared_factor_dominates(**kw):
+    """Seeded noise (sd 0.5) plus wheat-wheat rolling friction (x6, in both groups), the
+    largest effect, and the plate's static friction (x2 on steel, x8 on rubber), the next."""
+    r = standin_repose(**{**kw, "pairs": {}}, noise=0.5)
+    p = kw["pairs"]
+    r["angle_of_repose_deg"] += (200.0 * (p["wheat-wheat.rolling_friction"] - 0.08)
+                                 + 20.0 * (p[f"wheat-{kw['plate']}.static_friction"] - 0.5))
+    return r
+
+
+def test_fallback_factor_set_by_earlier_path_carries_on_with_next_largest_free(tmp_path):
+    # Both groups find nothing significant and fall back on x6 (the largest |effect|). The
+    # rubber path walks first and sets x6, so the steel group must carry on with the
+    # next-largest effect among its free factors (x2), walk a path along it and get its
+    # Box-Behnken, instead of walking nothing and skipping the surface (commit 8c67258).
+    tasks.register("shared", _shared_factor_dominates, version="shared-1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="shared"), alpha=1e-9)
+    _, r = run(s, Store(":memory:"), tmp_path)
+    for g in ("steel", "rubber"):
+        scr = r["screening"][g]
+        assert scr["selection"].startswith("fallback") and scr["significant"] == ["x6"]
+    assert r["steepest_ascent"]["rubber"]["factors"] == ["x6"]
+    steel = [d for d in r["decisions"] if d["stage"] == "steepest ascent steel"]
+    assert steel[0]["what"].startswith("holding x6")
+    carry = [d for d in steel if d["what"].startswith("carrying on with")]
+    assert len(carry) == 1 and carry[0]["what"].startswith("carrying on with x2 instead")
+    assert "fallback factor is already set" in carry[0]["why"]
+    eff = carry[0]["numbers"]["effect"]
+    assert set(eff) == {"x1", "x2", "x3", "x4", "x5"}  # the free factors only, x6 is set
+    assert max(eff, key=lambda i: abs(eff[i])) == "x2"
+    assert not any(d["what"] == "no path walked" for d in steel)
+    path = r["steepest_ascent"]["steel"]
+    assert path["factors"] == ["x2"] and path["keys"] == ["wheat-steel.static_friction"]
+    assert path["best"] is not None and len(path["steps"]) > 1
+    bbd = r["box_behnken"]
+    assert bbd is not None and bbd["factors"] == ["x2"]
+    assert not any(d["stage"] == "box-behnken steel" and d["what"] == "skipped"
+                   for d in r["decisions"])
+    assert r["inverse_solve"] is not None
+    table = {row["pair"]: row for row in r["calibrated"]}
+    assert table["wheat-wheat"]["rolling_friction_source"] == "steepest ascent rubber"
+    assert table["wheat-steel"]["static_friction_source"] == "inverse solve"
