@@ -411,6 +411,27 @@ def _balance_chunks(row, s_body, b_first, nchunk, chunk, bchunk):
 # --- forces --------------------------------------------------------------------------
 
 
+@njit(inline="always", cache=True)
+def _relative_rolling(roll, fn, s_n, mr, r_eff, nx, ny, nz, wx, wy, wz, i_eff, eta_r, dt,
+                      hist, k):
+    """The rolling resistance on the relative rotation w = w_i - w_j of one contact, for
+    the "rvd" and "epsd" models (``i_eff`` [kg m^2] about the contact point).
+
+    Returns (tau (3), slip (3), stick): "epsd" gives a torque tau on i [N m] applied now
+    (and keeps its spring angle in hist[k, 3:6]); "rvd" gives its slipping pair torque
+    and sticking capacity [N m] for the integrator's limiter (tau = 0)."""
+    if roll == ROLL_RVD:
+        px, py, pz, um = rvd_rolling_law(fn, mr, r_eff, nx, ny, nz, wx, wy, wz, i_eff, dt)
+        return 0.0, 0.0, 0.0, px, py, pz, um
+    ux, uy, uz, ax, ay, az = epsd_rolling_law(fn, s_n, mr, r_eff, nx, ny, nz, wx, wy, wz,
+                                              hist[k, 3], hist[k, 4], hist[k, 5], i_eff,
+                                              eta_r, dt)
+    hist[k, 3] = ax
+    hist[k, 4] = ay
+    hist[k, 5] = az
+    return ux, uy, uz, 0.0, 0.0, 0.0, 0.0
+
+
 @njit(parallel=True, cache=True)
 def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
                  b_disp2, s_pos, b_vel, s_arm,
@@ -551,30 +572,18 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                     else:
                         ii = b_imin[bi] + m_i * li * li
                         ij = b_imin[bj] + m_j * lj * lj
-                        i_eff = ii * ij / (ii + ij)
+                        ux, uy, uz, px, py, pz, um = _relative_rolling(
+                            roll, fn, s_n, mr, r_eff, nx, ny, nz, wix - wjx, wiy - wjy,
+                            wiz - wjz, ii * ij / (ii + ij), eta_r, dt, hist, k)
                         if roll == ROLL_RVD:
-                            ux, uy, uz, um = rvd_rolling_law(fn, mr, r_eff, nx, ny, nz,
-                                                             wix - wjx, wiy - wjy, wiz - wjz,
-                                                             i_eff, dt)
-                            # a resistance, limited by the integrator like "standard"
-                            rix += ux
-                            riy += uy
-                            riz += uz
+                            rix += px
+                            riy += py
+                            riz += pz
                             ric += um
-                            acc[c, bj, ACC_ROLL] -= ux
-                            acc[c, bj, ACC_ROLL + 1] -= uy
-                            acc[c, bj, ACC_ROLL + 2] -= uz
+                            acc[c, bj, ACC_ROLL] -= px
+                            acc[c, bj, ACC_ROLL + 1] -= py
+                            acc[c, bj, ACC_ROLL + 2] -= pz
                             acc[c, bj, ACC_STICK] += um
-                            ux = 0.0
-                            uy = 0.0
-                            uz = 0.0
-                        else:
-                            ux, uy, uz, ax, ay, az = epsd_rolling_law(
-                                fn, s_n, mr, r_eff, nx, ny, nz, wix - wjx, wiy - wjy,
-                                wiz - wjz, hist[k, 3], hist[k, 4], hist[k, 5], i_eff, eta_r, dt)
-                            hist[k, 3] = ax
-                            hist[k, 4] = ay
-                            hist[k, 5] = az
                         tix += ux
                         tiy += uy
                         tiz += uz
@@ -642,25 +651,14 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         arm_i = math.sqrt(cix * cix + ciy * ciy + ciz * ciz)
                         ric += standard_rolling_law(fn, mr, arm_i)
                     else:
-                        gwx, gwy, gwz = g_omega[g, 0], g_omega[g, 1], g_omega[g, 2]
-                        i_eff = b_imin[bi] + m_eff * li * li
-                        if roll == ROLL_RVD:
-                            ux, uy, uz, um = rvd_rolling_law(fn, mr, ri, nx, ny, nz, wix - gwx,
-                                                             wiy - gwy, wiz - gwz, i_eff, dt)
-                            rix += ux
-                            riy += uy
-                            riz += uz
-                            ric += um
-                            ux = 0.0
-                            uy = 0.0
-                            uz = 0.0
-                        else:
-                            ux, uy, uz, ax, ay, az = epsd_rolling_law(
-                                fn, s_n, mr, ri, nx, ny, nz, wix - gwx, wiy - gwy, wiz - gwz,
-                                whist[k, 3], whist[k, 4], whist[k, 5], i_eff, eta_r, dt)
-                            whist[k, 3] = ax
-                            whist[k, 4] = ay
-                            whist[k, 5] = az
+                        ux, uy, uz, px, py, pz, um = _relative_rolling(
+                            roll, fn, s_n, mr, ri, nx, ny, nz, wix - g_omega[g, 0],
+                            wiy - g_omega[g, 1], wiz - g_omega[g, 2],
+                            b_imin[bi] + m_eff * li * li, eta_r, dt, whist, k)
+                        rix += px
+                        riy += py
+                        riz += pz
+                        ric += um
                         tix += ux
                         tiy += uy
                         tiz += uz
