@@ -266,6 +266,44 @@ def test_adaptive_skin_finds_a_slow_new_contact_after_thinning():
     np.testing.assert_allclose(sim.state.body_pos, fixed.state.body_pos, rtol=0, atol=1e-9)
 
 
+def _lattice_sim(cand_cap=0):
+    """512 spheres 2.05 mm apart (radius 1 mm, skin 1.6 mm): 26 list neighbours each."""
+    from demcal.dem import _kernels as K
+
+    b = builder()
+    s = b.add_sphere_template(1e-3, "wheat")
+    rng = np.random.default_rng(5)
+    g = np.arange(8) * 2.05e-3
+    pos = np.array([(x, y, z) for x in g for y in g for z in g])
+    pos += rng.uniform(-2e-5, 2e-5, pos.shape)
+    sim = Simulation(b.finalize(), dt=1e-7, skin=1.6e-3, sort_every=None)
+    sim.add_bodies([s] * len(pos), pos)
+    sim._pi[K.PI_CAND_CAP] = cand_cap
+    sim.run(1.5e-7)  # one step: one build
+    return sim, pos
+
+
+def _list_pairs(sim):
+    row, nbr = sim._row, sim._nbr
+    return {tuple(sorted((i, int(nbr[k])))) for i in range(len(row) - 1)
+            for k in range(row[i], row[i + 1])}
+
+
+def test_neighbour_search_is_exact_when_rows_fill_the_buffer_exactly():
+    """The list holds exactly the pairs closer than r_i + r_j + skin, also when the
+    widest row needs exactly the candidate buffer's width (a branch-free write past a
+    full row once overwrote its last partner: a missed contact, overlap/radius 2)."""
+    sim, pos = _lattice_sim()
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    ii, jj = np.nonzero(np.triu(d < 2e-3 + 1.6e-3, 1))
+    want = set(zip(ii.tolist(), jj.tolist(), strict=True))
+    assert _list_pairs(sim) == want
+    widest = int(np.diff(sim._row).max())
+    assert widest > 16  # wider than the default buffer
+    exact, _ = _lattice_sim(cand_cap=widest)
+    assert _list_pairs(exact) == want
+
+
 def test_stops_with_a_reason():
     b = builder(gravity=(0, 0, -9.81), domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)))
     t = b.add_sphere_template(1e-3, "wheat")

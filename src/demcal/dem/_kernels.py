@@ -205,9 +205,10 @@ def pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_s
     """Half-stencil search: each pair of spheres of different bodies closer than
     r_i + r_j + skin is found exactly once, by the sphere i whose cell comes first in
     the stencil order (or the lower index within one cell); cand[i, :counts[i]] are its
-    partners. counts[i] may exceed cand.shape[1] (the caller retries with more room)."""
+    partners. counts[i] may exceed cap = cand.shape[1] - 1 (the caller retries with more
+    room); the last column is scratch for the branch-free writes."""
     ns = s_pos.shape[0]
-    cap = cand.shape[1]
+    cap = cand.shape[1] - 1
     for i in prange(ns):
         cx = s_cell[i, 0]
         cy = s_cell[i, 1]
@@ -240,7 +241,7 @@ def pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_s
                 rr = ri + p4[m, 3]
                 ok = ((skey[m] == key) & (sbody[m] != bi) & (dx * dx + dy * dy + dz * dz < rr * rr)
                       & ((not own) | (j > i)))
-                cand[i, min(n, cap - 1)] = j
+                cand[i, min(n, cap)] = j  # column cap: scratch, never read
                 n += 1 if ok else 0
         counts[i] = n
 
@@ -997,7 +998,7 @@ def rebuild_kernel(pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_gro
     # the row width the previous build needed, so that the search normally runs once
     cap = max(16, pi[PI_CAND_CAP])
     while True:
-        cand = np.empty((ns, cap), np.int32)
+        cand = np.empty((ns, cap + 1), np.int32)
         pair_candidates_kernel(s_pos, s_radius, s_body, skin, bucket_start, bucket_sphere,
                                s_cell, s_key, mask, _HALF_STENCIL, p4, sbody, skey, cand,
                                counts)
