@@ -25,9 +25,14 @@ def _standin():
     yield
 
 
-def standin_study(**kw):
+def study_with_test(name, **kw):
+    """The shipped study run on the registered virtual test ``name``, with changes kw."""
     s = load_study()
-    return replace(s, virtual_test=replace(s.virtual_test, name="standin"), **kw)
+    return replace(s, virtual_test=replace(s.virtual_test, name=name), **kw)
+
+
+def standin_study(**kw):
+    return study_with_test("standin", **kw)
 
 
 def run(study, store, out, preset="quick"):
@@ -82,9 +87,8 @@ def test_rerun_reuses_everything_and_changed_study_reuses_unchanged(tmp_path):
 
 def test_no_significant_factor_falls_back_to_largest_effect(tmp_path):
     tasks.register("flat", _flat_noise, version="flat-1")
-    s = load_study()
     # pure noise and a tiny alpha: no factor can pass
-    s = replace(s, virtual_test=replace(s.virtual_test, name="flat"), alpha=1e-9)
+    s = study_with_test("flat", alpha=1e-9)
     _, r = run(s, Store(":memory:"), tmp_path)
     for g in ("steel", "rubber"):
         scr = r["screening"][g]
@@ -106,8 +110,7 @@ def _flaky(**kw):
 
 def test_failed_runs_are_kept_with_their_error_and_retried(tmp_path):
     tasks.register("flaky", _flaky, version="v1")
-    s = load_study()
-    s = replace(s, virtual_test=replace(s.virtual_test, name="flaky"))
+    s = study_with_test("flaky")
     store = Store(tmp_path / "s.sqlite")
     with pytest.raises(CampaignIncomplete, match="engine blew up"):
         Campaign(s, store, SerialExecutor(), preset="quick", out_dir=tmp_path).run()
@@ -174,8 +177,7 @@ def _flat_piles(**kw):
 
 def test_unmeasurable_points_are_dropped_recorded_and_not_recomputed(tmp_path):
     tasks.register("flatpiles", _flat_piles, version="v1")
-    s = load_study()
-    s = replace(s, virtual_test=replace(s.virtual_test, name="flatpiles"))
+    s = study_with_test("flatpiles")
     store = Store(tmp_path / "s.sqlite")
     _, r = run(s, store, tmp_path)
     drops = [d for d in r["decisions"] if d["what"].startswith("dropped 1 of")]
@@ -189,8 +191,7 @@ def test_unmeasurable_points_are_dropped_recorded_and_not_recomputed(tmp_path):
 
 def test_too_many_unmeasurable_points_stop_the_campaign(tmp_path):
     tasks.register("nopiles", _no_piles, version="v1")
-    s = load_study()
-    s = replace(s, virtual_test=replace(s.virtual_test, name="nopiles"))
+    s = study_with_test("nopiles")
     with pytest.raises(CampaignIncomplete, match="no measurable response"):
         run(s, Store(":memory:"), tmp_path)
 
@@ -218,8 +219,7 @@ def test_fallback_factor_set_by_earlier_path_carries_on_with_next_largest_free(t
     # next-largest effect among its free factors (x2), walk a path along it and get its
     # Box-Behnken, instead of walking nothing and skipping the surface (commit 8c67258).
     tasks.register("shared", _shared_factor_dominates, version="shared-1")
-    s = load_study()
-    s = replace(s, virtual_test=replace(s.virtual_test, name="shared"), alpha=1e-9)
+    s = study_with_test("shared", alpha=1e-9)
     _, r = run(s, Store(":memory:"), tmp_path)
     for g in ("steel", "rubber"):
         scr = r["screening"][g]
