@@ -99,10 +99,28 @@ def _restitution_wall(e, model="none", clip=False, dt=DT_FINE):
 def test_restitution_recovered(model, e):
     """Head-on impacts at 1 m/s return the input restitution e, sphere-sphere and
     sphere-plate: within 1 % at ~95 steps per contact (the unclipped law converges to
-    e exactly as dt -> 0), within 6 % at the default dt (20 % of T_R, ~12 steps)."""
+    e exactly as dt -> 0), and within 1 % at the default dt (20 % of T_R, ~12 steps;
+    the step-mean law, see ``hertz_mindlin_law``)."""
     assert _restitution_pair(e, model) == pytest.approx(e, rel=0.01)
     assert _restitution_wall(e, model) == pytest.approx(e, rel=0.01)
-    assert _restitution_pair(e, model, dt=None) == pytest.approx(e, rel=0.06)
+    assert _restitution_pair(e, model, dt=None) == pytest.approx(e, rel=0.01)
+    assert _restitution_wall(e, model, dt=None) == pytest.approx(e, rel=0.01)
+
+
+@pytest.mark.parametrize("e", [0.1, 0.33, 0.7])
+def test_restitution_at_the_default_step_does_not_depend_on_where_the_contact_starts(e):
+    """At the default dt the rebound must not depend on where within a step the surfaces
+    meet: seven starting gaps (0-20 um, i.e. 0-2.5 steps of approach at 1 m/s) give e
+    within +-0.002 of the input. Evaluated at t_n alone (the point law) the same gaps
+    spread e = 0.33 over 0.300-0.327 on steel, since a contact's first and last steps
+    are counted whole or not at all."""
+    got = [
+        _pair("none", gap=g, v_rel=1.0, e=e, dt=None) for g in np.linspace(1e-6, 2e-5, 7)
+    ]
+    for sim in got:
+        sim.run(4e-4)
+    ratios = [s.state.body_vel[1, 0] - s.state.body_vel[0, 0] for s in got]
+    assert max(abs(r - e) for r in ratios) < 0.002, ratios
 
 
 def test_clipped_normal_force_raises_low_restitution():

@@ -365,3 +365,24 @@ def test_spheres_of_one_body_never_touch():
     sim.run(100 * sim.dt)
     assert np.all(sim.state.body_force == 0.0) and np.all(sim.state.body_torque == 0.0)
     assert sim._row[-1] == 0  # no pair in the list
+
+
+@pytest.mark.parametrize("p", [1.5, 0.25])
+def test_step_means_of_the_hertz_powers(p):
+    """The law's step means of d^p (p = 3/2, 1/4) equal the mean of max(x, 0)^p over
+    [d - h, d + h] by quadrature (rel. 1e-9), across the switch between the series and
+    the exact form (h = 0.1 d) and for windows that reach past zero overlap."""
+    from scipy.integrate import quad
+
+    from demcal.dem._laws import step_mean_d14, step_mean_d32
+
+    f = step_mean_d32 if p == 1.5 else step_mean_d14
+    for d, h in [(1e-5, 0.0), (1e-5, 1e-9), (1e-5, 0.999e-6), (1e-5, 1.001e-6), (1e-5, 3e-6),
+                 (1e-5, 1e-5), (2e-6, 5e-6), (-1e-6, 3e-6), (-3e-6, 3e-6)]:
+        if h == 0.0:
+            want = max(d, 0.0) ** p
+        else:
+            want = quad(lambda x: max(x, 0.0) ** p, d - h, d + h, points=[0.0] if
+                        d - h < 0 < d + h else None, epsabs=0, epsrel=1e-12)[0] / (2 * h)
+        got = f(d, h)
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-300), (d, h)

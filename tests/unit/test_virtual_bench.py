@@ -20,6 +20,15 @@ def test_drop_recovers_restitution_for_a_sphere(e):
     assert r.rebound_height_mm == pytest.approx(200.0 * e * e, rel=0.04)
 
 
+@pytest.mark.parametrize("e", [0.33, 0.6])
+def test_drop_at_the_default_step_recovers_restitution(e):
+    """At the engine's default step (20 % of the Rayleigh step, ~11 steps per contact)
+    a sphere dropped 150 mm on steel reads its input e within 0.005 (the point law read
+    0.305 for 0.33; LIGGGHTS 3.8 reads 0.3165 at 20 % of its own Rayleigh step)."""
+    r = bench.run_drop("sphere", "steel", restitution=e, height_mm=150.0)
+    assert r.restitution_measured == pytest.approx(e, abs=0.005)
+
+
 def test_drop_of_the_grain_reads_lower_than_its_input():
     # rotation takes part of the rebound energy: the grain reads below the DEM input
     r = bench.run_drop("grain", "steel", repeats=3, seed=1)

@@ -32,7 +32,10 @@ so no atomics; the integrator gathers the buffers per body, zeroes them, advance
 body and computes the sphere kinematics of the next step.
 
 Time integration (per step, leapfrog/velocity-Verlet equivalent):
-forces from x_n, v_{n-1/2}; v_{n+1/2} = v_{n-1/2} + dt F/m; x_{n+1} = x_n + dt v_{n+1/2};
+forces from x_n, v_{n-1/2}; v_{n+1/2} = v_{n-1/2} + dt F/m; x_{n+1} = x_n + dt v_{n+1/2}.
+The normal contact force is the law's mean over the kick (``hertz_mindlin_law``: Hertz
+powers averaged over the step, damping on the implicit mid-step velocity), so contacts
+closer than dt |v_n| / 2 already act (``near`` in ``force_kernel``; the lists reach them);
 world angular momentum L += dt T, then the free rotation of the rigid body over dt by the
 symplectic splitting of Dullweber, Leimkuhler & McLachlan (J. Chem. Phys. 107 (1997)
 5840): body-frame rotations about the principal axes x(dt/2) y(dt/2) z(dt) y(dt/2)
@@ -435,7 +438,7 @@ def _relative_rolling(roll, fn, s_n, mr, r_eff, nx, ny, nz, wx, wy, wz, i_eff, e
 
 @njit(parallel=True, cache=True)
 def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
-                 b_disp2, s_pos, b_vel, s_arm,
+                 near, b_disp2, s_pos, b_vel, s_arm,
                  s_radius, s_material, s_body, b_mass, b_omega, b_imin, w_kind, w_geom,
                  w_material, w_group, g_origin, g_quat, g_vel, g_pivot, g_omega,
                  e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
@@ -459,8 +462,15 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
 
     A wall slot not in contact is skipped while its build-time gap exceeds the distance
     the sphere's body moved since the build (sqrt ``b_disp2``) plus the walls' motion
-    bound ``wall_disp`` [m] (< 0: the lists were built this step, nothing moved): most
-    spheres of a resting heap then never compute a closest point.
+    bound ``wall_disp`` [m], both half a step ahead (< 0: the lists were built this
+    step, nothing moved): most spheres of a resting heap then never compute a closest
+    point.
+
+    ``near`` [m] bounds the gap at which a contact can start within the next half step
+    (dt x the largest approach speed): the law integrates the normal force over the
+    step (``hertz_mindlin_law``), so a pair whose gap is below dt |v_n| / 2 already
+    receives the share of the step it will spend in contact (normal force only; it is
+    not counted as touching and has no tangential spring yet).
     """
     nchunk = chunk.shape[0] - 1
     for c in prange(nchunk):
@@ -469,7 +479,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
         ncontact = 0
         nwall = 0
         for i in range(lo, chunk[c + 1]):
-            nhit = ncontact + nwall
+            nhit = 0  # laws applied to sphere i this step (pre-contacts included)
             xi, yi, zi = s_pos[i, 0], s_pos[i, 1], s_pos[i, 2]
             ri = s_radius[i]
             mi = s_material[i]
@@ -495,23 +505,27 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 rj = s_radius[j]
                 rsum = ri + rj
                 d2 = dx * dx + dy * dy + dz * dz
-                if d2 >= rsum * rsum:
+                reach = rsum + near
+                if d2 >= reach * reach:
                     if touch[k]:
                         touch[k] = 0
                         for q in range(6):
                             hist[k, q] = 0.0
                     continue
-                touch[k] = 1
-                ncontact += 1
+                if d2 >= rsum * rsum:
+                    if touch[k]:
+                        touch[k] = 0
+                        for q in range(6):
+                            hist[k, q] = 0.0
+                else:
+                    touch[k] = 1
+                    ncontact += 1
                 dist = math.sqrt(d2)
                 inv = 1.0 / dist
                 nx = dx * inv
                 ny = dy * inv
                 nz = dz * inv
                 d = rsum - dist
-                rr = min(ri, rj)
-                if d > ovmax * rr:
-                    ovmax = d / rr
                 # arms from the sphere centres to the contact point
                 li = ri - 0.5 * d
                 lj = rj - 0.5 * d
@@ -534,6 +548,14 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 vx = (vix + wiy * ciz - wiz * ciy) - (b_vel[bj, 0] + wjy * ez - wjz * ey)
                 vy = (viy + wiz * cix - wix * ciz) - (b_vel[bj, 1] + wjz * ex - wjx * ez)
                 vz = (viz + wix * ciy - wiy * cix) - (b_vel[bj, 2] + wjx * ey - wjy * ex)
+                # the deepest overlap within the step (the law's window)
+                d_hi = d + 0.5 * dt * abs(vx * nx + vy * ny + vz * nz)
+                if d_hi <= 0.0:
+                    continue  # no contact within this step
+                nhit += 1
+                rr = min(ri, rj)
+                if d_hi > ovmax * rr:
+                    ovmax = d_hi / rr
                 mj = s_material[j]
                 m_i = b_mass[bi]
                 m_j = b_mass[bj]
@@ -594,7 +616,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 acc[c, bj, ACC_T] += tjx
                 acc[c, bj, ACC_T + 1] += tjy
                 acc[c, bj, ACC_T + 2] += tjz
-            slack = 0.0
+            slack = near  # lists built this step: only the gaps below near can close
             if wall_disp >= 0.0 and wrow[i + 1] > wrow[i]:
                 slack = math.sqrt(b_disp2[bi]) + wall_disp
             for k in range(wrow[i], wrow[i + 1]):
@@ -609,11 +631,11 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         wtouch[k] = 0
                         for q in range(6):
                             whist[k, q] = 0.0
-                    continue
-                wtouch[k] = 1
-                nwall += 1
-                if d > ovmax * ri:
-                    ovmax = d / ri
+                    if d + near <= 0.0:
+                        continue
+                else:
+                    wtouch[k] = 1
+                    nwall += 1
                 li = ri - 0.5 * d
                 aix = -nx * li
                 aiy = -ny * li
@@ -627,6 +649,12 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                 vx = vix + wiy * ciz - wiz * ciy - pvx
                 vy = viy + wiz * cix - wix * ciz - pvy
                 vz = viz + wix * ciy - wiy * cix - pvz
+                d_hi = d + 0.5 * dt * abs(vx * nx + vy * ny + vz * nz)
+                if d_hi <= 0.0:
+                    continue
+                nhit += 1
+                if d_hi > ovmax * ri:
+                    ovmax = d_hi / ri
                 mj = w_material[w]
                 m_eff = b_mass[bi]
                 fn, ftx, fty, ftz, sx, sy, sz, s_n = hertz_mindlin_law(
@@ -663,7 +691,7 @@ def force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, 
                         tix += ux
                         tiy += uy
                         tiz += uz
-            if nhit == ncontact + nwall:
+            if nhit == 0:
                 continue  # no contact of sphere i: nothing to add (most spheres in flight)
             # sphere i's sums to its body: torque about the centre of mass
             ex, ey, ez = eix, eiy, eiz
@@ -756,9 +784,12 @@ def _mat_t_vec(r, x, y, z):
 
 @njit(inline="always", cache=True)
 def _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                       s_pos, s_vel, s_arm, b_disp2, with_vel):
+                       s_pos, s_vel, s_arm, b_disp2, ahead2, with_vel):
     """Sphere centres, arms and velocities of body b from its rotation matrix r and world
-    omega: x_s = X + R l_s, v_s = V + omega x (x_s - X); b_disp2 = max |x_s - ref_s|^2 [m^2].
+    omega: x_s = X + R l_s, v_s = V + omega x (x_s - X);
+    b_disp2 = (max |x_s - ref_s| + ahead)^2 [m^2], the displacement since the build and
+    ``ahead = sqrt(ahead2)`` [m] (half a step of motion: the reach of the contact law's
+    window).
     ``with_vel`` False skips v_s: the force kernel uses V + omega x arm of the bodies, and
     the sphere velocities are refreshed for the user between chunks."""
     px, py, pz = b_pos[b, 0], b_pos[b, 1], b_pos[b, 2]
@@ -785,30 +816,53 @@ def _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local
         d2 = dx * dx + dy * dy + dz * dz
         if d2 > dmax:
             dmax = d2
-    b_disp2[b] = dmax
+    b_disp2[b] = dmax + ahead2 + 2.0 * math.sqrt(dmax * ahead2)
 
 
 @njit(inline="always", cache=True)
 def _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count, s_local,
-                     s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
-    """omega = R I^-1 R^T L of body b, then :func:`_sphere_kinematics`."""
+                     s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2, half_dt, reach):
+    """omega = R I^-1 R^T L of body b, then :func:`_sphere_kinematics` (look-ahead
+    ``half_dt`` [s] x the body's speed bound with bounding radius ``reach`` [m])."""
     r = _rotation_matrix(b_quat[b, 0], b_quat[b, 1], b_quat[b, 2], b_quat[b, 3])
     lx, ly, lz = _mat_t_vec(r, b_angmom[b, 0], b_angmom[b, 1], b_angmom[b, 2])
     wx, wy, wz = _mat_vec(r, lx / b_inertia[b, 0], ly / b_inertia[b, 1], lz / b_inertia[b, 2])
     b_omega[b, 0] = wx
     b_omega[b, 1] = wy
     b_omega[b, 2] = wz
+    ahead2 = half_dt * half_dt * _speed2_bound(b_vel[b, 0], b_vel[b, 1], b_vel[b, 2], wx, wy,
+                                               wz, reach)
     _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                       s_pos, s_vel, s_arm, b_disp2, True)
+                       s_pos, s_vel, s_arm, b_disp2, ahead2, True)
 
 
 @njit(parallel=True, cache=True)
 def kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2):
+                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2, half_dt, b_reach):
     """Sphere centres and velocities of all bodies (see :func:`_body_kinematics`)."""
     for b in prange(b_pos.shape[0]):
         _body_kinematics(b, b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                         s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+                         s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2, half_dt,
+                         b_reach[b])
+
+
+@njit(inline="always", cache=True)
+def _speed2_bound(vx, vy, vz, wx, wy, wz, reach):
+    """2 (|V|^2 + |omega|^2 reach^2) >= (|V| + |omega| reach)^2 [m^2/s^2]: no point of the
+    body moves faster than its square root (no square root taken here)."""
+    return 2.0 * (vx * vx + vy * vy + vz * vz + (wx * wx + wy * wy + wz * wz) * reach * reach)
+
+
+@njit(cache=True)
+def body_reach_kernel(b_first, b_count, s_local, s_radius, out):
+    """out[b] = max over its spheres of |l_s| + r_s: the bounding radius of body b about
+    its centre of mass [m]."""
+    for b in range(b_first.shape[0]):
+        m = 0.0
+        for s in range(b_first[b], b_first[b] + b_count[b]):
+            m = max(m, math.sqrt(s_local[s, 0] ** 2 + s_local[s, 1] ** 2 + s_local[s, 2] ** 2)
+                    + s_radius[s])
+        out[b] = m
 
 
 @njit(cache=True)
@@ -822,11 +876,13 @@ def inverse_mass_kernel(b_mass, b_inertia, out):
 
 
 @njit(parallel=True, cache=True)
-def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, gz, lo, hi,
-                     s_local, s_ref, b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
-                     b_disp2, s_pos, s_vel, s_arm):
+def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_reach, b_fixed, dt, gx, gy, gz,
+                     lo, hi, s_local, s_ref, b_pos, b_vel, b_quat, b_angmom, b_omega, b_force,
+                     b_torque, b_disp2, s_pos, s_vel, s_arm, vmax):
     """Gather the body sums of the chunks (zeroing them), advance the bodies one step,
     and compute the sphere kinematics of the next step; returns #bodies outside [lo, hi].
+    ``vmax[cb]`` receives the largest speed bound of chunk cb's bodies [m/s]
+    (:func:`_speed2_bound`; ``b_reach``: bounding radius about the centre of mass [m]).
 
     ``b_inv`` = (1/m, 1/I_1, 1/I_2, 1/I_3) per body (:func:`inverse_mass_kernel`).
     The constant-torque rolling resistances ("standard", "rvd") act as resistances,
@@ -846,6 +902,7 @@ def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, 
     nchunk = acc.shape[0]
     nout = 0
     for cb in prange(bchunk.shape[0] - 1):
+        vm = 0.0
         for b in range(bchunk[cb], bchunk[cb + 1]):
             fx = 0.0
             fy = 0.0
@@ -877,6 +934,8 @@ def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, 
             b_torque[b, 1] = ty + ry
             b_torque[b, 2] = tz + rz
             if b_fixed[b]:
+                vm = max(vm, _speed2_bound(b_vel[b, 0], b_vel[b, 1], b_vel[b, 2], b_omega[b, 0],
+                                           b_omega[b, 1], b_omega[b, 2], b_reach[b]))
                 continue
             dtm = dt * b_inv[b, 0]
             vx = b_vel[b, 0] + dtm * fx + dt * gx
@@ -976,8 +1035,11 @@ def integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, 
             b_omega[b, 0] = wx
             b_omega[b, 1] = wy
             b_omega[b, 2] = wz
+            sp2 = _speed2_bound(vx, vy, vz, wx, wy, wz, b_reach[b])
+            vm = max(vm, sp2)
             _sphere_kinematics(b, r, wx, wy, wz, b_pos, b_vel, b_first, b_count, s_local, s_ref,
-                               s_pos, s_vel, s_arm, b_disp2, False)
+                               s_pos, s_vel, s_arm, b_disp2, 0.25 * dt * dt * sp2, False)
+        vmax[cb] = math.sqrt(vm)
     return nout
 
 
@@ -1096,16 +1158,30 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
     clip = pi[PI_CLIP] != 0
     ng = g_origin.shape[0]
     nb = b_pos.shape[0]
+    b_reach = np.empty(nb)
+    body_reach_kernel(b_first, b_count, s_local, s_radius, b_reach)
     kinematics_kernel(b_pos, b_vel, b_quat, b_angmom, b_inertia, b_first, b_count,
-                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2)
+                      s_local, s_ref, s_pos, s_vel, s_arm, b_omega, b_disp2, 0.5 * dt, b_reach)
     b_inv = np.empty((nb, 4))
     inverse_mass_kernel(b_mass, b_inertia, b_inv)
+    vmax = np.zeros(bchunk.shape[0] - 1)
+    v_top = 0.0
+    for b in range(nb):
+        v_top = max(v_top, _speed2_bound(b_vel[b, 0], b_vel[b, 1], b_vel[b, 2], b_omega[b, 0],
+                                         b_omega[b, 1], b_omega[b, 2], b_reach[b]))
+    v_top = math.sqrt(v_top)
+    w_top = 0.0  # the walls' speed bound [m/s]
+    for g in range(ng):
+        v2 = g_vel[g, 0] ** 2 + g_vel[g, 1] ** 2 + g_vel[g, 2] ** 2
+        w2 = g_omega[g, 0] ** 2 + g_omega[g, 1] ** 2 + g_omega[g, 2] ** 2
+        w_top = max(w_top, math.sqrt(v2) + math.sqrt(w2) * g_extent[g])
     for step in range(n_steps):
         if pf[PF_T] >= t_stop - 0.5 * dt:
             return step, STATUS_STOP_TIME, 0
-        # the two largest body displacements since the build: a pair of spheres of
-        # different bodies a, b missing from the list needs D_a + D_b >= skin, a
-        # sphere-wall pair D_a + wall displacement >= skin
+        # the two largest body displacements since the build, each half a step ahead
+        # (the contact law's window reaches gaps below dt |v_n| / 2): a pair of spheres
+        # of different bodies a, b missing from the list needs D_a + D_b >= skin, a
+        # sphere-wall pair D_a + the walls' displacement (also half a step ahead) >= skin
         d1 = 0.0
         d2 = 0.0
         for b in range(nb):
@@ -1118,7 +1194,10 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
                     d2 = v
         d1 = math.sqrt(d1)
         d2 = math.sqrt(d2)
-        bound = d1 + max(d2, pf[PF_WALL_DISP])
+        w_ahead = 0.5 * dt * w_top
+        bound = d1 + max(d2, pf[PF_WALL_DISP] + w_ahead)
+        # the largest gap at which a contact can start within half a step
+        near = dt * (v_top + w_top)
         rebuild = pi[PI_FORCE_REBUILD] != 0 or bound > skin
         since = pi[PI_NSTEP] - pi[PI_BUILD_STEP]
         adaptive = pf[PF_SKIN_MAX] > pf[PF_SKIN_MIN]
@@ -1134,6 +1213,9 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
                 pf[PF_SKIN] = want
                 skin = want
         if rebuild:
+            # the lists must reach every gap at which a contact can start within the step
+            skin = max(skin if adaptive else pf[PF_SKIN_MIN], 2.0 * near)
+            pf[PF_SKIN] = skin
             status, need = rebuild_kernel(
                 pf, pi, s_pos, s_radius, s_body, s_ref, w_kind, w_geom, w_group, g_origin,
                 g_quat, old_of_new, row, nbr, hist, touch, o_row, o_nbr, o_hist, o_touch,
@@ -1145,10 +1227,10 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
             pi[PI_BUILD_STEP] = pi[PI_NSTEP]
             wall_disp = -1.0
         else:
-            wall_disp = pf[PF_WALL_DISP]
+            wall_disp = pf[PF_WALL_DISP] + w_ahead
         force_kernel(chunk, row, nbr, hist, touch, wrow, wnbr, whist, wtouch, wgap, wall_disp,
-                     b_disp2, s_pos, b_vel, s_arm, s_radius, s_material, s_body, b_mass, b_omega,
-                     b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
+                     near, b_disp2, s_pos, b_vel, s_arm, s_radius, s_material, s_body, b_mass,
+                     b_omega, b_imin, w_kind, w_geom, w_material, w_group, g_origin, g_quat, g_vel,
                      g_pivot, g_omega,
                      e_star, g_star, damp, mu_s, mu_r, dt, roll, clip, eta_r,
                      acc, stats)
@@ -1159,19 +1241,22 @@ def run_chunk_kernel(n_steps, t_stop, pf, pi, tables, bodies, spheres, walls, li
             # the buffers hold this step's forces: zero them for the next call
             acc[:] = 0.0
             return step, STATUS_OVERLAP, 0
-        nout = integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_fixed, dt, gx, gy, gz,
-                                lo, hi, s_local, s_ref,
+        nout = integrate_kernel(bchunk, acc, b_first, b_count, b_inv, b_reach, b_fixed, dt,
+                                gx, gy, gz, lo, hi, s_local, s_ref,
                                 b_pos, b_vel, b_quat, b_angmom, b_omega, b_force, b_torque,
-                                b_disp2, s_pos, s_vel, s_arm)
+                                b_disp2, s_pos, s_vel, s_arm, vmax)
+        v_top = 0.0
+        for cb in range(vmax.shape[0]):
+            v_top = max(v_top, vmax[cb])
         if ng > 0:
             advance_wall_poses(pf[PF_T], dt, g_motion, g_origin, g_quat, g_pivot, g_vel,
                                g_omega, g_angle)
-            wd = 0.0
+            w_top = 0.0
             for g in range(ng):
                 v2 = g_vel[g, 0] ** 2 + g_vel[g, 1] ** 2 + g_vel[g, 2] ** 2
                 w2 = g_omega[g, 0] ** 2 + g_omega[g, 1] ** 2 + g_omega[g, 2] ** 2
-                wd = max(wd, (math.sqrt(v2) + math.sqrt(w2) * g_extent[g]) * dt)
-            pf[PF_WALL_DISP] += wd
+                w_top = max(w_top, math.sqrt(v2) + math.sqrt(w2) * g_extent[g])
+            pf[PF_WALL_DISP] += w_top * dt
         pf[PF_T] += dt
         pi[PI_NSTEP] += 1
         if nout > 0:

@@ -34,49 +34,142 @@ def restitution_beta(e):
     return le / math.sqrt(le * le + math.pi * math.pi)
 
 
+#: below this half-width / overlap the step means of d^p use their Taylor series
+STEP_MEAN_TAYLOR = 0.1
+
+
+@njit(inline="always", cache=True)
+def step_means(d, h):
+    """Means of max(x, 0)^(3/2) [m^1.5] and max(x, 0)^(1/4) [m^0.25] over x uniform in
+    [d - h, d + h], h >= 0 [m], and sqrt(d) (0 if d <= 0): ``(m32, m14, sqrt_d)``.
+
+    Exact: (b^(p+1) - a^(p+1)) / ((p + 1) 2 h), a = max(d - h, 0), b = d + h > 0. Where
+    the whole interval overlaps and h < 0.1 d, the series
+    d^p sum_k C(p, k) x^k / (k + 1) over even k <= 6, x = h/d (relative error < 2e-11),
+    avoids the cancellation of the exact form (and is the common case: a lasting
+    contact)."""
+    b = d + h
+    if b <= 0.0:
+        return 0.0, 0.0, 0.0
+    sd = math.sqrt(d) if d > 0.0 else 0.0
+    if h < STEP_MEAN_TAYLOR * d:
+        x = h / d
+        x2 = x * x
+        m32 = d * sd * (1.0 + x2 * (0.125 + x2 * (0.0046875 + x2 * 0.0009765625)))
+        m14 = math.sqrt(sd) * (1.0 - x2 * (0.03125 + x2 * (0.00751953125
+                                                           + x2 * 0.0031890869140625)))
+        return m32, m14, sd
+    sb = math.sqrt(b)
+    a = d - h
+    fa32 = 0.0
+    fa14 = 0.0
+    if a > 0.0:
+        sa = math.sqrt(a)
+        fa32 = a * a * sa
+        fa14 = a * math.sqrt(sa)
+    return (b * b * sb - fa32) / (5.0 * h), (b * math.sqrt(sb) - fa14) / (2.5 * h), sd
+
+
+@njit(inline="always", cache=True)
+def step_mean_d32(d, h):
+    """Mean of max(x, 0)^(3/2) over [d - h, d + h] (:func:`step_means`) [m^1.5]."""
+    return step_means(d, h)[0]
+
+
+@njit(inline="always", cache=True)
+def step_mean_d14(d, h):
+    """Mean of max(x, 0)^(1/4) over [d - h, d + h] (:func:`step_means`) [m^0.25]."""
+    return step_means(d, h)[1]
+
+
 @njit(inline="always", cache=True)
 def hertz_mindlin_law(
     d, nx, ny, nz, vx, vy, vz, sx, sy, sz,
     r_eff, m_eff, e_star, g_star, damp, mu_s, dt, clip,
 ):
-    """Hertz normal force, EDEM damping, tangential spring with Coulomb cap.
+    """Hertz normal force, EDEM damping, tangential spring with Coulomb cap, integrated
+    over the step.
 
     Parameters (scalars)
     --------------------
-    d : overlap [m] (> 0 for a contact)
+    d : overlap at the force time t_n [m] (> 0 in contact; <= 0 a contact that starts or
+        ended within half a step: normal force only)
     n : unit normal j -> i
-    v : relative velocity of i w.r.t. j at the contact point [m/s]
+    v : relative velocity of i w.r.t. j at the contact point [m/s] (the leapfrog
+        velocity v_{n-1/2})
     s : stored tangential displacement (spring state) [m]
     r_eff : R* [m]; m_eff : m* [kg] (whole-body masses); e_star : E* [Pa];
     g_star : G* [Pa]; damp : 2 sqrt(5/6) beta [-] (<= 0); mu_s : static friction [-];
     dt : time step [s]; clip : if True the total normal force is clipped at zero.
 
-    Formulas
-    --------
+    Formulas (EDEM's Hertz-Mindlin no slip)
+    ----------------------------------------
     F_n = 4/3 E* sqrt(R*) d^1.5 - 2 sqrt(5/6) beta sqrt(S_n m*) v_n,  S_n = 2 E* sqrt(R* d)
     F_t = -S_t s - 2 sqrt(5/6) beta sqrt(S_t m*) v_t,                 S_t = 8 G* sqrt(R* d)
-    with |F_t| <= mu_s max(F_n, 0). Before the increment s += v_t dt the stored
-    displacement is projected into the current tangent plane and rescaled to its old
-    length (the contact frame rotates with the bodies). When the cap acts the spring is
-    reset to s = -F_t / S_t (it holds exactly the sliding force).
+    with |F_t| <= mu_s max(F_n, 0).
+
+    Time discretisation of F_n (the kick from t_{n-1/2} to t_{n+1/2}):
+    - the powers d^1.5 (spring) and d^0.25 (damping coefficient) are replaced by their
+      means over the step, with the overlap moving at the present rate:
+      d(tau) = d - v_n tau, |tau| <= dt/2 (:func:`step_mean_d32`, :func:`step_mean_d14`).
+      A contact then receives the share of the step it really spends in contact;
+      evaluated at t_n alone the impulse of its first and last steps depends on where
+      the contact starts within the step, and the rebound spreads by +-5 % (e = 0.33,
+      dt = 20 % of the Rayleigh step, wheat on steel at 1.7 m/s);
+    - the damping acts on the mid-step velocity (v_{n-1/2} + v_{n+1/2}) / 2, solved for
+      the pair alone (trapezoidal, implicit in this contact's own force):
+      F_n = (F_spring + c v_n) / (1 + gamma),  c = damp sqrt(S_n m*) <= 0,
+      gamma = -c dt / (2 m*). The lagging v_{n-1/2} over-damps the compression, and
+      the rebound reads 4-5 % low at that step (0.315 for 0.33).
+    Both converge to the point law as dt -> 0; together they recover e within 0.3 %
+    at 20 % of the Rayleigh step over e = 0.1-0.9 (``tests/physics``). In a contact
+    that lasts, gamma lowers the force by 1/(1 + gamma) (about 3 % for wheat at rest on
+    wheat at that step, less as dt falls).
+
+    The tangential spring (only while d > 0) is projected into the current tangent plane
+    and rescaled to its old length (the contact frame rotates with the bodies) before the
+    increment s += v_t dt. When the cap acts the spring is reset to s = -F_t / S_t (it
+    holds exactly the sliding force).
 
     Returns
     -------
     (fn, ftx, fty, ftz, sx, sy, sz, s_n_stiff): normal force magnitude along n [N]
     (may be negative unless ``clip``: the damping may pull at the end of a contact),
-    tangential force on i [N], new spring state [m], S_n [N/m].
+    tangential force on i [N], new spring state [m], S_n [N/m] at d (0 if d <= 0).
     """
-    srd = math.sqrt(r_eff * d)
-    s_n = 2.0 * e_star * srd
-    s_t = 8.0 * g_star * srd
     vn = vx * nx + vy * ny + vz * nz
+    h = 0.5 * dt * abs(vn)
+    if h < STEP_MEAN_TAYLOR * d:
+        # a lasting contact: the point law times the series of the step means
+        # (d^1.5 (1 + x^2/8 + ...), d^0.25 (1 - x^2/32 - ...), x = h/d; see step_means)
+        srd = math.sqrt(r_eff * d)
+        s_n = 2.0 * e_star * srd
+        f1 = 1.0
+        f2 = 1.0
+        if h > 1e-4 * d:  # below, the series terms are < 2e-9 of the point values
+            x2 = (h / d) * (h / d)
+            f1 += x2 * (0.125 + x2 * (0.0046875 + x2 * 0.0009765625))
+            f2 -= x2 * (0.03125 + x2 * (0.00751953125 + x2 * 0.0031890869140625))
+        f_spring = (2.0 / 3.0) * s_n * d * f1
+        # EDEM: F^d = -2 sqrt(5/6) beta sqrt(S_n m*) v, beta <= 0 so damp <= 0
+        c = damp * math.sqrt(s_n * m_eff) * f2
+    else:
+        # the contact starts, ends or is about to start within this step
+        m32, m14, sd = step_means(d, h)
+        sr = math.sqrt(r_eff)
+        srd = sr * sd
+        s_n = 2.0 * e_star * srd
+        f_spring = (4.0 / 3.0) * e_star * sr * m32
+        c = damp * math.sqrt(2.0 * e_star * sr * m_eff) * m14
+    fn = (f_spring + c * vn) / (1.0 - 0.5 * c * dt / m_eff)
+    if clip and fn < 0.0:
+        fn = 0.0
+    if d <= 0.0:
+        return fn, 0.0, 0.0, 0.0, sx, sy, sz, 0.0
+    s_t = 8.0 * g_star * srd
     vtx = vx - vn * nx
     vty = vy - vn * ny
     vtz = vz - vn * nz
-    # EDEM: F^d = -2 sqrt(5/6) beta sqrt(S m*) v, beta <= 0 so damp <= 0
-    fn = (2.0 / 3.0) * s_n * d + damp * math.sqrt(s_n * m_eff) * vn
-    if clip and fn < 0.0:
-        fn = 0.0
     # rotate the spring into the current tangent plane, keeping its length
     s_old2 = sx * sx + sy * sy + sz * sz
     if s_old2 > 0.0:

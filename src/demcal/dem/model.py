@@ -197,7 +197,9 @@ class ModelBuilder:
     rolling_damping : float, default 0.3: eta_r of the "epsd" model (viscous damping
         ratio of the rolling spring; Ai et al. 2011 use 0.3).
     max_overlap_ratio : float, default 0.25: overlap / radius above which the
-        simulation stops (the time step or the stiffness is wrong).
+        simulation stops (the time step or the stiffness is wrong). The overlap is the
+        deepest the contact law's window reaches within the step, d + dt |v_n| / 2, so
+        a step that would carry two surfaces through each other stops too.
     on_leave : "stop" (default: a body leaving the domain raises SimulationError) or
         "remove" (it is deleted, counted in ``sim.n_removed``; e.g. grains falling off
         a plate).

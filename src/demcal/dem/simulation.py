@@ -454,7 +454,8 @@ class Simulation:
         self._K.kinematics_kernel(st.body_pos, st.body_vel, st.body_quat_principal,
                                   st.body_angmom, st.body_inertia, st.body_first,
                                   st.body_count, st.sphere_local, st.sphere_ref, st.sphere_pos,
-                                  st.sphere_vel, st.sphere_arm, st.body_omega, st.body_disp2)
+                                  st.sphere_vel, st.sphere_arm, st.body_omega, st.body_disp2,
+                                  0.0, np.zeros(st.n_bodies))  # no look-ahead: the chunk adds it
 
     def _run_chunk(self, n_steps, t_stop):
         K = self._K
