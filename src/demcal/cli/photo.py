@@ -2,6 +2,7 @@
 with the platform (Otsu foreground, largest region, top boundary, robust flank fits).
 
     demcal photo angle pile.jpg [--json] [--out annotated.png] [--polarity dark|light]
+                                [--grain-px 22]
 """
 
 from __future__ import annotations
@@ -24,14 +25,21 @@ def main(argv: list[str]) -> int:
     a.add_argument("--base-row", type=float, default=None,
                    help="image row of the platform's top edge [px] (default: lowest "
                    "point of the top boundary)")
-    a.add_argument("--method", choices=("huber", "theilsen", "ransac", "lsq"), default="huber")
-    a.add_argument("--toe", type=float, default=0.15, help="height fraction cut at the toe")
+    a.add_argument("--method", choices=("lsq", "huber", "theilsen", "ransac"), default="lsq")
+    a.add_argument("--grain-px", type=float, default=None,
+                   help="thickness of one grain lying on the platform [px]: the flank then "
+                   "ends --skirt grain thicknesses above the platform (recommended)")
+    a.add_argument("--skirt", type=float, default=2.0,
+                   help="toe cut in grain thicknesses, with --grain-px (default 2)")
+    a.add_argument("--toe", type=float, default=0.15,
+                   help="toe cut as a fraction of the height, without --grain-px")
     a.add_argument("--cap", type=float, default=0.20, help="height fraction cut at the top")
     args = p.parse_args(argv)
     from demcal.imaging.photo import draw_photo, photo_angle
 
     res = photo_angle(args.image, polarity=args.polarity, base_row=args.base_row,
-                      toe=args.toe, cap=args.cap, method=args.method)
+                      toe=args.toe, cap=args.cap, method=args.method, grain_px=args.grain_px,
+                      skirt=args.skirt)
     if args.out:
         draw_photo(args.image, res, args.out)
     if args.json:

@@ -15,8 +15,13 @@ Pipeline (scikit-image):
    background), or given;
 5. apex column = the median column of the highest boundary points; the boundary left
    and right of it are the two flanks, ``r = |column - apex|`` [px];
-6. each flank goes through the same robust fitter as simulated piles
-   (:func:`demcal.imaging.flank.fit_flank_angle`, toe and cap excluded).
+6. each flank goes through the same fitter as simulated piles
+   (:func:`demcal.imaging.flank.fit_flank_angle`): walking outward from the apex the
+   flank ends at the first point below the toe cut (``skirt`` x ``grain_px`` when the
+   grain's thickness in pixels is given, as for simulated piles; else ``toe`` x the
+   height), the top ``cap`` is left out, least squares line on the rest. Single grains
+   lying on the platform beyond the toe are never fitted, even when they touch the
+   pile's region through the platform.
 
 Square pixels are assumed (``pixel_aspect`` = height / width of a pixel otherwise).
 """
@@ -121,10 +126,20 @@ def photo_angle(
     open_radius: int = 2,
     toe: float = 0.15,
     cap: float = 0.20,
-    method: str = "huber",
+    method: str = "lsq",
     pixel_aspect: float = 1.0,
+    grain_px: float | None = None,
+    skirt: float = 2.0,
 ) -> PhotoAngle:
-    """Angle of repose of the pile in ``image`` (path or array), module docstring."""
+    """Angle of repose of the pile in ``image`` (path or array), module docstring.
+
+    ``grain_px``: thickness of one grain lying on the platform [px], if known; the toe
+    cut is then ``skirt`` grain thicknesses (as :func:`demcal.imaging.pile.pile_angle`
+    does), else ``toe`` x the pile's height."""
+    if grain_px is not None and not grain_px > 0:
+        raise InputError("grain_px", f"must be > 0 px, got {grain_px}")
+    if not skirt > 0:
+        raise InputError("skirt", f"must be > 0 grain thicknesses, got {skirt}")
     grey = load_image(image)
     mask, t, pol = pile_mask(grey, polarity, sigma, open_radius)
     cols = np.flatnonzero(mask.any(axis=0))
@@ -140,11 +155,12 @@ def photo_angle(
     if left.sum() < 5 or right.sum() < 5:
         raise InputError("image", "the pile's top boundary has no two flanks (is the pile "
                          "cut off by the image border?)")
+    floor = None if grain_px is None else skirt * grain_px * pixel_aspect
     flanks = [
         fit_flank_angle(apex_c - cols[left], z[left], toe, cap, method, z_base=0.0,
-                        label="left"),
+                        label="left", z_floor=floor),
         fit_flank_angle(cols[right] - apex_c, z[right], toe, cap, method, z_base=0.0,
-                        label="right"),
+                        label="right", z_floor=floor),
     ]
     return PhotoAngle(
         angle_deg=float(np.mean([f.angle_deg for f in flanks])),
@@ -160,8 +176,9 @@ def photo_angle(
 
 
 def draw_photo(image, result: PhotoAngle, out: str, dpi: int = 100) -> str:
-    """The image with the top boundary (yellow) and the two fitted flanks drawn on it,
-    angles in the legend. Returns ``out``."""
+    """The image with the top boundary (yellow), the two fitted flanks (thick: the points
+    fitted; dashed: the line from the apex to the toe cut, marked by a triangle) and the
+    platform level (orange), angles in the legend. Returns ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -176,9 +193,11 @@ def draw_photo(image, result: PhotoAngle, out: str, dpi: int = 100) -> str:
     ax.plot(c, r, "-", color="yellow", lw=1.0, label="top boundary")
     a = result.pixel_aspect
     for f, sgn, col in zip(result.flanks, (-1, 1), ("cyan", "magenta"), strict=True):
-        rr = np.array([0.0, f.r_fit.max() * 1.1])
+        rr = np.array([0.0, f.r_toe])
         zz = f.intercept + f.slope * rr
         ax.plot(result.apex[0] + sgn * rr, result.base_row - zz / a, "--", color=col, lw=1.0)
+        ax.plot([result.apex[0] + sgn * f.r_toe], [result.base_row - f.z_toe / a], "v",
+                color=col, ms=9)
         rr = np.array([f.r_fit.min(), f.r_fit.max()])
         zz = f.intercept + f.slope * rr
         ax.plot(result.apex[0] + sgn * rr, result.base_row - zz / a, "-", color=col, lw=2.5,
