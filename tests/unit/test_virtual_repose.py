@@ -34,7 +34,7 @@ def test_small_pile_forms_and_is_measured(small_pile):
     assert abs(res.angle_of_repose_deg) < 45.0
     assert 0.0 < res.silhouette_angle_deg < 50.0
     assert res.angle_sd_deg >= 0.0
-    assert len(res.flank_angles_deg) == 8
+    assert 8 <= len(res.flank_angles_deg) <= 16  # 8 views x 2 flanks (a low heap: fewer)
     assert res.pile_height_mm > 5.0  # a heap, not a monolayer of grains
     d = res.to_dict()
     for k in ("angle_of_repose_deg", "angle_sd_deg", "silhouette_angle_deg", "n_grains",
@@ -105,3 +105,46 @@ def test_run_ends_at_t_end_even_off_the_step_grid():
     assert abs(r.simulated_s - 0.0123) <= r.dt_s
     assert r.note  # three grains in flight are no pile: the angles are NaN, with a reason
     assert np.isnan(r.angle_of_repose_deg)
+
+
+@pytest.mark.parametrize("argv,field", [
+    (["--outlet-diameter-mm", "5"], "--outlet-diameter-mm"),
+    (["--top-height-mm", "40"], "--top-height-mm"),
+    (["--base-diameter-mm", "inf"], "--base-diameter-mm"),
+    (["--insert-speed", "nan"], "--insert-speed"),
+    (["--grains", "0"], "--grains"),
+    (["--dt-fraction", "0.9"], "dt_fraction"),
+])
+def test_cli_refuses_unphysical_apparatus_naming_the_option(argv, field, capsys):
+    from demcal.cli.main import main
+
+    rc = main(["virtual", "repose", *argv, "--threads", "1", "--json"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert f"{field}:" in err and "range" in err or "NaN" in err
+
+
+def test_apparatus_fields_are_checked_with_their_study_file_names():
+    from dataclasses import replace
+
+    with pytest.raises(InputError, match=r"virtual_test.apparatus.outlet_diameter_mm: 3 is "):
+        replace(FunnelGeometry(), outlet_diameter=0.003).checked(
+            prefix="virtual_test.apparatus.", mm=True)
+    with pytest.raises(InputError, match="base.*valid: plate, disc"):
+        replace(FunnelGeometry(), base="bowl").checked()
+
+
+def test_the_disc_base_and_the_fillings_build():
+    from dataclasses import replace
+
+    from demcal.dem import walls
+
+    model, _, _ = build_repose_model("steel", 10, seed=1,
+                                     geometry=replace(FunnelGeometry(), base="disc"),
+                                     filling="tapered")
+    assert walls.Disc.kind in list(model.walls.kind)
+    assert walls.RectPlate.kind not in list(model.walls.kind)
+    radii = np.concatenate([t.radii for t in model.templates])
+    assert radii.min() < 1.0e-3 < 1.3e-3 < radii.max()  # tapered: 0.9-1.4 mm
+    planar, _, _ = build_repose_model("steel", 10, seed=1)
+    assert np.concatenate([t.radii for t in planar.templates]).min() > 1.2e-3

@@ -58,17 +58,30 @@ def main(argv: list[str]) -> int:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--settle", choices=("time", "energy"), default="time",
                    help="time: run to --t-end; energy: stop once settled (KE gate)")
-    r.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2.0)")
+    r.add_argument("--t-end", type=float, default=None,
+                   help="end time [s] (default: 1.4 s after the last grain is due; 2.0 s "
+                   "for the study's 600 at 1000/s)")
     r.add_argument("--ke-per-grain", type=float, default=1e-11,
                    help="kinetic-energy gate per grain [J] (default 1e-11)")
     r.add_argument("--out-dir", help="write pile.png, result.json, final_state.npz here")
     r.add_argument("--threads", type=int, default=None)
-    g = r.add_argument_group("funnel geometry (defaults: docs/virtual_lab.md)")
+    r.add_argument("--filling", choices=("planar", "axial", "tapered"), default="planar",
+                   help="sphere filling of the grain (default planar)")
+    r.add_argument("--rolling-model", choices=("standard", "rvd", "epsd", "none"),
+                   default="standard", help="rolling friction model (default standard)")
+    r.add_argument("--dt-fraction", type=float, default=None,
+                   help="time step as a fraction of the Rayleigh step (default 0.2)")
+    g = r.add_argument_group("apparatus (defaults: docs/virtual_lab.md)")
     g.add_argument("--outlet-diameter-mm", type=float, default=20.0)
     g.add_argument("--outlet-height-mm", type=float, default=50.0)
     g.add_argument("--top-diameter-mm", type=float, default=80.0)
     g.add_argument("--top-height-mm", type=float, default=150.0)
+    g.add_argument("--base", choices=("plate", "disc"), default="plate",
+                   help="plate: an open square plate; disc: a round base the grains overflow")
     g.add_argument("--plate-size-mm", type=float, default=200.0)
+    g.add_argument("--base-diameter-mm", type=float, default=80.0, help="of the disc base")
+    g.add_argument("--insert-speed", type=float, default=0.5,
+                   help="downward speed of created grains [m/s]")
     g.add_argument("--rate", type=float, default=1000.0, help="grains created per second")
 
     d = sub.add_parser("drop", help="free-fall restitution test")
@@ -117,12 +130,15 @@ def main(argv: list[str]) -> int:
                              top_diameter=a.top_diameter_mm * 1e-3,
                              top_height=a.top_height_mm * 1e-3,
                              plate_size=(a.plate_size_mm * 1e-3, a.plate_size_mm * 1e-3),
-                             rate=a.rate, total=a.grains)
+                             base=a.base, base_diameter=a.base_diameter_mm * 1e-3,
+                             insert_speed=a.insert_speed, rate=a.rate,
+                             total=a.grains).checked(cli=True)
         res = run_repose(plate=a.plate, n_grains=a.grains, seed=a.seed, settle=a.settle,
                          t_end=a.t_end, ke_per_grain=a.ke_per_grain, out_dir=a.out_dir,
-                         threads=a.threads, geometry=geo, **common)
+                         threads=a.threads, geometry=geo, filling=a.filling,
+                         rolling_model=a.rolling_model, dt_fraction=a.dt_fraction, **common)
         _print(res, a.json, ["angle_of_repose_deg", "angle_sd_deg", "silhouette_angle_deg",
-                             "n_grains", "simulated_s", "wall_s"])
+                             "area_angle_deg", "n_grains", "simulated_s", "wall_s"])
         return 0
     from demcal.virtual import bench
 

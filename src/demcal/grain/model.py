@@ -319,6 +319,10 @@ def _fit(target, n_spheres, radius_range, layout, seed, maxiter):
     return c, r, mismatch(target, c, r, s), res
 
 
+#: the sphere fillings of :meth:`GrainModel.filling`
+FILLINGS = ("planar", "axial", "tapered")
+
+
 @dataclass
 class GrainModel:
     """A multi-sphere grain: sphere centres and radii in the body frame.
@@ -430,6 +434,34 @@ class GrainModel:
             )
             _STUDY_CACHE[key] = g
         return _STUDY_CACHE[key]
+
+    @classmethod
+    def filling(cls, name: str = "planar") -> GrainModel:
+        """The study's grain with one of three sphere fillings (7 spheres, sizes and size
+        SDs of ``demcal.defaults.GRAIN``):
+
+        - ``"planar"``: :meth:`study`, the zigzag in the length-width plane fitted to the
+          ellipsoid (radii 1.34-1.4 mm);
+        - ``"axial"``: :meth:`study` with ``layout="axial"``, spheres on the long axis
+          fitted to the ellipsoid (every radius on the 1.4 mm bound: a rounded
+          cylinder; fitted once per process);
+        - ``"tapered"``: spheres on the long axis with radii tapering 0.9-1.15-1.35-1.4
+          mm to the ends, the study's stated radius range (the engine benchmark's grain,
+          ``demcal.dem.reference``).
+        """
+        if name == "planar":
+            return cls.study()
+        if name == "axial":
+            return cls.study(layout="axial")
+        if name == "tapered":
+            from demcal.defaults import GRAIN
+            from demcal.dem.reference import GRAIN_CENTRES, GRAIN_RADII
+
+            sizes = (GRAIN["length"][0], GRAIN["width"][0], GRAIN["thickness"][0])
+            return cls(*sizes, np.array(GRAIN_CENTRES, float), np.array(GRAIN_RADII, float),
+                       None, GRAIN["sphere_radius_range"], "tapered",
+                       (GRAIN["length"][1], GRAIN["width"][1], GRAIN["thickness"][1]))
+        raise InputError("filling", f"unknown filling {name!r}; valid: {', '.join(FILLINGS)}")
 
     # ------------------------------------------------------------------ sampling
     def scaled(self, length: float, width: float, thickness: float) -> GrainModel:

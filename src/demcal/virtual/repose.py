@@ -1,14 +1,16 @@
 """The virtual angle-of-repose test (funnel method), in one call.
 
 A simulation is a state plus scheduled operations: the builder places a conical
-steel funnel over a square base plate, a factory at the funnel's large opening
-creates grains at a rate up to a total, the pile forms on the plate, and the run ends
-at ``t_end`` (the study: 2.0 s) or, with ``settle="energy"``, as soon as every grain
-has been created and the mean kinetic energy per grain has fallen below
-``ke_per_grain`` (the kinetic-energy gate). The angle is then measured from the final
-state by :func:`demcal.imaging.pile.pile_angle` (a pure function of the sphere
-positions and the plate plane): mean and SD over azimuthal slices, and the camera-view
-silhouette angle, which is what the study's physical method measured.
+steel funnel over a base (an open square plate, or a disc that the grains overflow), a
+factory at the funnel's large opening creates grains at a rate up to a total, the pile
+forms on the base, and the run ends at ``t_end`` (default: 1.4 s after the last grain
+is due; the study: 2.0 s) or, with ``settle="energy"``, as soon as every grain has
+been created and the mean kinetic energy per grain has fallen below ``ke_per_grain``
+(the kinetic-energy gate). The angle is then measured from the final state by
+:func:`demcal.imaging.pile.pile_angle` (a pure function of the sphere positions and
+the plate plane): the side-view flank angle, the straight flank of the pile's outline
+between the rounded apex and the toe, over 8 camera directions; what the study's
+physical method (a camera level with the platform) and a person read from the pile.
 
 Default geometry (:class:`FunnelGeometry`; the study did not publish its apparatus):
 conical funnel with a 20 mm outlet 50 mm above the plate and an 80 mm top 150 mm
@@ -17,10 +19,11 @@ above the top opening, creating 1000 grains/s up to 600 (done at 0.6 s), inserte
 0.5 m/s downward with random orientations; a 200 x 200 mm plate of steel or rubber;
 a catch plane 50 mm under the plate for grains that leave it.
 
-The grains are the study's 7-sphere wheat grain (:meth:`demcal.grain.GrainModel.study`)
-with per-grain sizes drawn from the measured normal distributions (``n_templates``
-distinct grains drawn with the run's seed). Wheat's shear modulus defaults to the
-reduced simulation value ``demcal.defaults.WHEAT_SIMULATION_SHEAR_MODULUS`` (1e7 Pa).
+The grains are the study's 7-sphere wheat grain (:meth:`demcal.grain.GrainModel.filling`:
+``planar`` by default, or ``axial``, ``tapered``) with per-grain sizes drawn from the
+measured normal distributions (``n_templates`` distinct grains drawn with the run's seed).
+Wheat's shear modulus defaults to the reduced simulation value
+``demcal.defaults.WHEAT_SIMULATION_SHEAR_MODULUS`` (1e7 Pa).
 
 :func:`run_repose` is a module-level function of plain arguments, so a process pool or
 Dask can pickle it; for a given seed it is deterministic (the engine's serial kernels
@@ -40,17 +43,28 @@ from demcal.errors import InputError, check_range
 from demcal.virtual._common import Progress, check_plate, kinetic_energy, new_builder
 
 SETTLE_MODES = ("time", "energy")
+ROLLING_MODELS = ("standard", "rvd", "epsd", "none")
+
+
+BASES = ("plate", "disc")
+#: FunnelGeometry fields that are lengths [m] (given in mm in study files and on the CLI)
+LENGTH_FIELDS = ("outlet_diameter", "outlet_height", "top_diameter", "top_height",
+                 "plate_size", "base_diameter", "factory_height")
 
 
 @dataclass(frozen=True)
 class FunnelGeometry:
-    """Dimensions of the funnel test [m, s, bodies/s] (module docstring).
+    """The apparatus of the funnel test [m, s, bodies/s] (module docstring).
 
     ``outlet_diameter``/``outlet_height``: the small opening and its height above the
-    plate; ``top_diameter``/``top_height``: the large opening; ``plate_size`` (x, y)
-    full sizes; ``factory_height``: height of the factory's cylinder above the top;
-    ``factory_fill``: its radius as a fraction of the top radius; ``insert_speed``:
-    downward speed of created grains [m/s]; ``rate``, ``total``: creation rate and count.
+    base; ``top_diameter``/``top_height``: the large opening; ``base``: ``"plate"``, an
+    open square plate of ``plate_size`` (x, y) full sizes on which the pile spreads
+    freely, or ``"disc"``, a round base of ``base_diameter`` that the grains overflow (the
+    fixed-base methods, e.g. GB/T 16913's 80 mm plate): what falls off lands on the catch
+    plane 50 mm below and is not measured; ``factory_height``: height of the factory's
+    cylinder above the top; ``factory_fill``: its radius as a fraction of the top
+    radius; ``insert_speed``: downward speed of created grains [m/s]; ``rate``,
+    ``total``: creation rate and count; ``funnel_material``.
     """
 
     outlet_diameter: float = 0.020
@@ -64,28 +78,76 @@ class FunnelGeometry:
     rate: float = 1000.0
     total: int = 600
     funnel_material: str = "steel"
+    base: str = "plate"
+    base_diameter: float = 0.080
 
-    def checked(self) -> FunnelGeometry:
-        check_range("outlet_diameter", self.outlet_diameter, 0.0, lo_open=True)
-        check_range("top_diameter", self.top_diameter, self.outlet_diameter, lo_open=True)
-        check_range("outlet_height", self.outlet_height, 0.0, lo_open=True)
-        check_range("top_height", self.top_height, self.outlet_height, lo_open=True)
-        check_range("rate", self.rate, 0.0, lo_open=True)
-        check_range("total", self.total, 1)
+    def checked(self, prefix: str = "", mm: bool = False, cli: bool = False) -> FunnelGeometry:
+        """Self, after checking every field; an error names the field and its accepted
+        range as the user spelled it: ``prefix`` + name, with ``_mm`` and values in mm
+        when ``mm`` (a study file), or as the command-line option when ``cli``
+        (``--outlet-diameter-mm``, ``--grains``)."""
+
+        def label(attr):
+            name = f"{attr}_mm" if (mm or cli) and attr in LENGTH_FIELDS else attr
+            if cli:
+                return "--" + {"total": "grains"}.get(name, name).replace("_", "-")
+            return f"{prefix}{name}"
+
+        def chk(attr, value, lo=None, hi=None, **kw):
+            f = 1e3 if (mm or cli) and attr in LENGTH_FIELDS else 1.0
+            name = label(attr)
+            lo = None if lo is None else lo * f
+            hi = None if hi is None else hi * f
+            return check_range(name, value * f if isinstance(value, (int, float)) else value,
+                               lo, hi, **kw) / f
+
+        # a 7 mm grain cannot leave through an opening under 8 mm
+        chk("outlet_diameter", self.outlet_diameter, 0.008, 0.5)
+        chk("top_diameter", self.top_diameter, self.outlet_diameter, 0.5, lo_open=True)
+        chk("outlet_height", self.outlet_height, 0.01, 1.0)
+        chk("top_height", self.top_height, self.outlet_height, 1.0, lo_open=True)
+        if self.base not in BASES:
+            raise InputError(label("base"), f"unknown base {self.base!r}; valid: "
+                             f"{', '.join(BASES)}")
+        if len(tuple(self.plate_size)) != 2:
+            raise InputError(label("plate_size"),
+                             f"expected two sizes (x, y), got {self.plate_size!r}")
+        for v in self.plate_size:
+            chk("plate_size", v, 0.02, 1.0)
+        chk("base_diameter", self.base_diameter, 0.02, 1.0)
+        chk("factory_height", self.factory_height, 0.0, 0.1, lo_open=True)
+        chk("factory_fill", self.factory_fill, 0.0, 1.0, lo_open=True)
+        chk("insert_speed", self.insert_speed, 0.0, 10.0)
+        chk("rate", self.rate, 0.0, 1e5, lo_open=True)
+        if int(check_range(label("total"), self.total, 1, 100000)) != self.total:
+            raise InputError(label("total"), f"expected a whole number, got {self.total!r}")
+        check_plate(self.funnel_material)
         return self
+
+    @property
+    def base_reach(self) -> float:
+        """Half-width of the base [m]: the largest distance from the axis a measured
+        grain may lie at (half the plate's smaller side, or the disc's radius)."""
+        if self.base == "disc":
+            return 0.5 * self.base_diameter
+        return 0.5 * min(self.plate_size)
 
 
 @dataclass
 class ReposeResult:
     """Outcome of one virtual funnel test.
 
-    ``angle_of_repose_deg``/``angle_sd_deg``: mean and SD over the slice flanks [deg];
-    ``silhouette_angle_deg``: camera-view angle [deg]; ``n_grains``: grains created;
-    ``n_on_plate``: grains below the outlet at the end; ``simulated_s`` [s];
-    ``wall_s``: wall-clock time of the run [s]; ``settled``: the kinetic-energy gate
-    was met (or the final kinetic energy is below it, in ``"time"`` mode);
-    ``kinetic_energy_j`` at the end [J]; ``note``: why the angles are NaN, if they are
-    (no pile formed).
+    ``angle_of_repose_deg``/``angle_sd_deg``: the side-view flank angle, mean and SD over
+    the flanks of 8 camera views (:func:`demcal.imaging.pile.pile_angle`) [deg];
+    ``silhouette_angle_deg``: the single camera view looking along +y [deg];
+    ``slice_angle_deg``, ``area_angle_deg``, ``footprint_angle_deg``: the other
+    estimators of pile_angle (azimuthal slices, equal-area cone, cone through the
+    footprint) [deg]; ``n_grains``: grains created; ``n_on_plate``: grains on the base
+    below the outlet at the end; ``simulated_s`` [s]; ``wall_s``: wall-clock time of the
+    run [s]; ``settled``: the kinetic-energy gate was met (or the final kinetic energy
+    is below it, in ``"time"`` mode); ``kinetic_energy_j`` at the end [J]; ``filling``:
+    the grain's sphere filling; ``note``: why the angles are NaN, if they are (no pile
+    formed).
     """
 
     angle_of_repose_deg: float
@@ -101,23 +163,33 @@ class ReposeResult:
     kinetic_energy_j: float = float("nan")
     n_on_plate: int = 0
     pile_height_mm: float = float("nan")
+    slice_angle_deg: float = float("nan")
+    area_angle_deg: float = float("nan")
+    footprint_angle_deg: float = float("nan")
     flank_angles_deg: list[float] = field(default_factory=list)
     silhouette_flank_angles_deg: list[float] = field(default_factory=list)
     shear_modulus: float = float("nan")
     dt_s: float = float("nan")
+    rolling_model: str = "standard"
+    filling: str = "planar"
     pairs: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
     note: str = ""
+    state: dict | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """All fields but ``state`` (the final arrays, kept only with ``keep_state``)."""
+        d = asdict(self)
+        d.pop("state", None)
+        return d
 
 
 def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulus=None,
                        geometry: FunnelGeometry | None = None, n_templates=16, grain=None,
-                       rolling_model="standard"):
-    """The model of the funnel test (builder finalised): ``(model, resolved_pairs, G)``."""
+                       rolling_model="standard", filling="planar"):
+    """The model of the funnel test (builder finalised): ``(model, resolved_pairs, G)``.
+    ``grain`` (a GrainModel) overrides ``filling`` (:meth:`GrainModel.filling`)."""
     from demcal.dem import walls
     from demcal.dem.factory import CylinderRegion, Factory
     from demcal.grain import GrainModel
@@ -130,7 +202,7 @@ def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_mo
     domain = ((-half, -half, -0.1), (half, half, geo.top_height + geo.factory_height + 0.05))
     b, resolved, g = new_builder(shear_modulus, pairs, rolling_model=rolling_model,
                                  domain=domain)
-    base = grain if grain is not None else GrainModel.study()
+    base = grain if grain is not None else GrainModel.filling(filling)
     rng = np.random.default_rng(seed)
     grains = base.sample(rng, n_templates) if base.size_sd is not None else [base]
     tids = [b.add_template(gr.centres, gr.radii, "wheat") for gr in grains]
@@ -139,10 +211,14 @@ def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_mo
                           axis=(0.0, 0.0, 1.0), radius_bottom=0.5 * geo.outlet_diameter,
                           radius_top=0.5 * geo.top_diameter, length=length),
                material=geo.funnel_material)
-    b.add_wall(walls.RectPlate(centre=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
-                               u_axis=(1.0, 0.0, 0.0),
-                               half_extents=(0.5 * geo.plate_size[0], 0.5 * geo.plate_size[1])),
-               material=plate)
+    if geo.base == "disc":
+        b.add_wall(walls.Disc(centre=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
+                              radius=0.5 * geo.base_diameter), material=plate)
+    else:
+        b.add_wall(walls.RectPlate(centre=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
+                                   u_axis=(1.0, 0.0, 0.0),
+                                   half_extents=(0.5 * geo.plate_size[0],
+                                                 0.5 * geo.plate_size[1])), material=plate)
     b.add_wall(walls.Plane(point=(0.0, 0.0, -0.05), normal=(0.0, 0.0, 1.0)), material=plate)
     region = CylinderRegion(
         centre=(0.0, 0.0, geo.top_height + 0.5 * geo.factory_height + 1e-3),
@@ -153,17 +229,30 @@ def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_mo
     return b.finalize(), resolved, g
 
 
-def measure_repose(sim, geometry: FunnelGeometry | None = None, **kw):
-    """Angle of the pile in the current state of ``sim``: spheres below the funnel outlet
-    and over the plate (``demcal.imaging.pile.pile_angle``; ``kw`` passed on)."""
+def measure_repose(sim, geometry: FunnelGeometry | None = None, grain_thickness=None, **kw):
+    """Angle of the pile in the current state of ``sim`` (or a state): spheres below the
+    funnel outlet and over the base (``demcal.imaging.pile.pile_angle``, the side-view
+    flank angle; ``kw`` passed on). ``grain_thickness`` [m]: of the grain lying flat
+    (default: pile_angle's, 2 x the median sphere radius)."""
     from demcal.imaging.pile import pile_angle
 
     geo = geometry or FunnelGeometry()
-    pos = np.asarray(sim.state.sphere_pos, float)
-    rad = np.asarray(sim.state.sphere_radius, float)
-    half = 0.5 * min(geo.plate_size)
-    m = (pos[:, 2] < geo.outlet_height) & (np.abs(pos[:, 0]) < half) & (np.abs(pos[:, 1]) < half)
-    return pile_angle(pos[m], rad[m], plate_point=(0.0, 0.0, 0.0), plate_normal=(0, 0, 1), **kw)
+    state = getattr(sim, "state", sim)
+    pos = np.asarray(state.sphere_pos, float)
+    rad = np.asarray(state.sphere_radius, float)
+    half = geo.base_reach
+    if geo.base == "disc":
+        inside = np.hypot(pos[:, 0], pos[:, 1]) < half + 0.01
+    else:
+        inside = (np.abs(pos[:, 0]) < half) & (np.abs(pos[:, 1]) < half)
+    m = (pos[:, 2] < geo.outlet_height) & inside
+    return pile_angle(pos[m], rad[m], plate_point=(0.0, 0.0, 0.0), plate_normal=(0, 0, 1),
+                      grain_thickness=grain_thickness, **kw)
+
+
+#: time the pile is left to settle after the last grain is due [s] (the study: 600
+#: grains at 1000/s are done at 0.6 s and the run ends at 2.0 s)
+SETTLE_AFTER_FILL_S = 1.4
 
 
 def run_repose(
@@ -175,7 +264,7 @@ def run_repose(
     settle: str = "time",
     progress=None,
     out_dir: str | None = None,
-    t_end: float = 2.0,
+    t_end: float | None = None,
     ke_per_grain: float = 1e-11,
     geometry: FunnelGeometry | None = None,
     dt: float | None = None,
@@ -184,13 +273,16 @@ def run_repose(
     chunk: float = 0.02,
     threads: int | None = None,
     grain=None,
+    filling: str = "planar",
+    dt_fraction: float | None = None,
+    keep_state: bool = False,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
 
     Parameters
     ----------
     plate : {"steel", "rubber", "wheat"}
-        Material of the base plate.
+        Material of the base.
     n_grains : int
         Grains created (the study: 600).
     seed : int
@@ -209,25 +301,45 @@ def run_repose(
         Progress (simulated time, grains, kinetic energy) to stderr (True) or a callback.
     out_dir : str, optional
         Write ``pile.png`` (flanks drawn), ``result.json`` and ``final_state.npz`` there.
-    t_end : float
-        End of the run [s] (the study: 2.0).
+    t_end : float, optional
+        End of the run [s]; default ``n_grains / rate + 1.4`` (the study: 2.0 s).
+    geometry : FunnelGeometry, optional
+        The apparatus (funnel, base, factory); default :class:`FunnelGeometry`.
     dt : float, optional
-        Time step [s]; default the engine's (20 % of the Rayleigh step).
+        Time step [s]; default ``dt_fraction`` x the Rayleigh step, else the engine's
+        (20 % of the Rayleigh step).
     threads : int, optional
         Numba threads for this run (None: Numba's setting; give 1 in a process pool).
     grain : GrainModel, optional
-        The grain (default :meth:`GrainModel.study`); its ``size_sd`` drives the sizes.
+        The grain; default :meth:`GrainModel.filling` of ``filling``; its ``size_sd``
+        drives the per-grain sizes.
+    filling : {"planar", "axial", "tapered"}
+        Sphere filling of the study grain (ignored when ``grain`` is given).
+    dt_fraction : float, optional
+        Time step as a fraction of the Rayleigh step, in (0, 0.4].
+    keep_state : bool
+        Return the final sphere and body arrays in ``result.state`` (so that the pile
+        can be measured again without simulating).
     """
     from demcal.dem import Simulation
 
     if settle not in SETTLE_MODES:
         raise InputError("settle", f"expected one of {', '.join(SETTLE_MODES)}, got {settle!r}")
-    t_end = check_range("t_end", t_end, 0.0, lo_open=True)
     geo = (geometry or FunnelGeometry()).checked()
+    n_grains = int(check_range("n_grains", n_grains, 1, 100000))
+    if t_end is None:
+        t_end = n_grains / geo.rate + SETTLE_AFTER_FILL_S
+    t_end = check_range("t_end", t_end, 0.0, 100.0, lo_open=True)
+    if rolling_model not in ROLLING_MODELS:
+        raise InputError("rolling_model", f"unknown model {rolling_model!r}; valid: "
+                         f"{', '.join(ROLLING_MODELS)}")
     wall0 = time.perf_counter()
     model, resolved, g = build_repose_model(plate, n_grains, seed, pairs, shear_modulus, geo,
                                             n_templates, grain=grain,
-                                            rolling_model=rolling_model)
+                                            rolling_model=rolling_model, filling=filling)
+    if dt is None and dt_fraction is not None:
+        dt = check_range("dt_fraction", dt_fraction, 0.0, 0.4, lo_open=True) * \
+            model.rayleigh_time_step()
     sim = Simulation(model, dt=dt, threads=threads)
     prog = Progress(progress, f"repose {plate}")
     t_fill = n_grains / geo.rate
@@ -271,15 +383,26 @@ def run_repose(
         kinetic_energy_j=ke,
         n_on_plate=int(((body_z > 0) & (body_z < geo.outlet_height)).sum()),
         pile_height_mm=1e3 * res_angle.height if res_angle else nan,
+        slice_angle_deg=res_angle.slice_angle_deg if res_angle else nan,
+        area_angle_deg=res_angle.area_angle_deg if res_angle else nan,
+        footprint_angle_deg=res_angle.footprint_angle_deg if res_angle else nan,
         flank_angles_deg=[f.angle_deg for f in res_angle.flanks] if res_angle else [],
         silhouette_flank_angles_deg=(
             [f.angle_deg for f in res_angle.silhouette_flanks] if res_angle else []),
         shear_modulus=g,
         dt_s=float(getattr(sim, "dt", float("nan"))),
+        rolling_model=rolling_model,
+        filling=filling if grain is None else str(getattr(grain, "layout", "custom")),
         pairs=resolved,
         geometry=asdict(geo),
         note=note,
     )
+    final = {"sphere_pos": np.asarray(sim.state.sphere_pos),
+             "sphere_radius": np.asarray(sim.state.sphere_radius),
+             "body_pos": np.asarray(sim.state.body_pos),
+             "body_quat": np.asarray(sim.state.body_quat)}
+    if keep_state:
+        result.state = {k: v.copy() for k, v in final.items()}
     prog({"t": sim.t, "n_bodies": nb, "kinetic": ke,
           "angle_deg": f"{result.angle_of_repose_deg:.2f}"}, force=True)
     result.wall_s = time.perf_counter() - wall0
@@ -291,10 +414,7 @@ def run_repose(
         draw_pile(res_angle, png, title=f"virtual funnel test on {plate}, {nb} grains, "
                   f"seed {seed}, t = {sim.t:.2f} s")
         npz = os.path.join(out_dir, "final_state.npz")
-        np.savez_compressed(npz, sphere_pos=np.asarray(sim.state.sphere_pos),
-                            sphere_radius=np.asarray(sim.state.sphere_radius),
-                            body_pos=np.asarray(sim.state.body_pos),
-                            body_quat=np.asarray(sim.state.body_quat))
+        np.savez_compressed(npz, **final)
         result.files = {"pile_png": png, "final_state": npz,
                         "result_json": os.path.join(out_dir, "result.json")}
         with open(result.files["result_json"], "w") as f:
