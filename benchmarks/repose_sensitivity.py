@@ -1,0 +1,179 @@
+"""How much do the things the study did not publish move the virtual angle of repose?
+
+A 12-run Plackett-Burman design (``demcal.doe.plackett_burman``) over ten factors of the
+funnel test's apparatus and numerics (one spare column estimates the error), each design
+point run with ``--seeds`` seeds, the contact parameters at the study's middle levels
+(its bench values, ``demcal.defaults.PAIRS``) on the steel plate; the response is the
+test's default angle (``angle_of_repose_deg``: the side-view flank angle). The
+main-effects ANOVA is demcal's own (``demcal.analysis.screening_anova``) on all runs
+(seeds as replicates). Every run is kept in ``OUT/runs.jsonl`` (with its final state
+under ``OUT/states/``, so that a changed measurement can be re-read without
+simulating); a rerun skips what is there.
+
+    python benchmarks/repose_sensitivity.py --out runs/sensitivity [--workers 2] [--seeds 0 1]
+    python benchmarks/repose_sensitivity.py --out runs/sensitivity --report   # table only
+
+Factors and levels (low / high): outlet height 50 / 80 mm; outlet diameter 20 / 30 mm;
+top diameter 80 / 120 mm; base: the open 200 mm plate / an 80 mm disc the grains
+overflow; insertion speed 0.2 / 1.0 m/s; wheat shear modulus 1e7 / 5.01e8 Pa (the
+study's table); time step 20 % / 10 % of the Rayleigh step; filling planar / tapered
+(0.9-1.4 mm radii on the long axis); grains 600 / 1200; rolling model standard / rvd.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+FACTORS = [
+    # name, low, high, how it enters run_repose
+    ("outlet_height_mm", 50.0, 80.0),
+    ("outlet_diameter_mm", 20.0, 30.0),
+    ("top_diameter_mm", 80.0, 120.0),
+    ("base", "plate", "disc"),
+    ("insert_speed_m_s", 0.2, 1.0),
+    ("shear_modulus_pa", 1e7, 5.01e8),
+    ("dt_fraction", 0.2, 0.1),
+    ("filling", "planar", "tapered"),
+    ("grains", 600, 1200),
+    ("rolling_model", "standard", "rvd"),
+]
+SPARE = "spare (error)"
+
+
+def design():
+    from demcal.doe import plackett_burman
+
+    return plackett_burman(12)[:, : len(FACTORS) + 1]
+
+
+def spec(row, seed):
+    s = {"seed": int(seed)}
+    for (name, lo, hi), c in zip(FACTORS, row, strict=False):
+        s[name] = hi if c > 0 else lo
+    return s
+
+
+def key(s) -> str:
+    return json.dumps(s, sort_keys=True)
+
+
+def run_one(s: dict, states_dir: str) -> dict:
+    from dataclasses import replace
+
+    import numpy as np
+
+    from demcal.virtual.repose import FunnelGeometry, run_repose
+
+    geo = replace(FunnelGeometry(), outlet_height=1e-3 * s["outlet_height_mm"],
+                  outlet_diameter=1e-3 * s["outlet_diameter_mm"],
+                  top_diameter=1e-3 * s["top_diameter_mm"], base=s["base"],
+                  insert_speed=s["insert_speed_m_s"], total=int(s["grains"]))
+    t0 = time.perf_counter()
+    r = run_repose(plate="steel", n_grains=int(s["grains"]), seed=s["seed"],
+                   shear_modulus=s["shear_modulus_pa"], geometry=geo,
+                   dt_fraction=s["dt_fraction"], filling=s["filling"],
+                   rolling_model=s["rolling_model"], threads=1, out_dir=None,
+                   keep_state=True)
+    d = r.to_dict()
+    st = d.pop("state", None)
+    name = "_".join(f"{v}" for v in s.values()).replace("/", "-")
+    if st is not None:
+        os.makedirs(states_dir, exist_ok=True)
+        path = os.path.join(states_dir, f"{abs(hash(key(s))) % 10**12}.npz")
+        np.savez_compressed(path, **st)
+        d["state_file"] = path
+    d["label"] = name
+    d["wall_s"] = time.perf_counter() - t0
+    return d
+
+
+def load(path):
+    out = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                if line.strip():
+                    rec = json.loads(line)
+                    out[rec["key"]] = rec
+    return out
+
+
+def report(runs: dict, seeds) -> str:
+    import numpy as np
+
+    from demcal.analysis import screening_anova
+
+    X = design()
+    rows, y = [], []
+    for row in X:
+        for sd in seeds:
+            rec = runs.get(key(spec(row, sd)))
+            if rec is None:
+                continue
+            rows.append(row)
+            y.append(rec["result"]["angle_of_repose_deg"])
+    if len(y) < len(FACTORS) + 3:
+        return f"only {len(y)} runs done: no ANOVA yet"
+    names = [f[0] for f in FACTORS] + [SPARE]
+    res = screening_anova(np.array(rows, float), np.array(y, float), names)
+    lines = [f"{len(y)} runs (12 design points x {len(seeds)} seeds), mean angle "
+             f"{np.mean(y):.2f} deg, residual SD {np.sqrt(res.resid['ms']):.2f} deg "
+             f"(df {res.resid['df']:.0f})", "",
+             "| factor | low | high | effect high - low [deg] | p |", "|---|---|---|---|---|"]
+    for (name, lo, hi) in FACTORS + [(SPARE, "", "")]:
+        t = res.table.loc[name]
+        lines.append(f"| {name} | {lo} | {hi} | {t['effect']:+.2f} | {t['p']:.3g} |")
+    lines += ["", "per design point (angle per seed):"]
+    for i, row in enumerate(X):
+        vals = [runs.get(key(spec(row, sd))) for sd in seeds]
+        a = [f"{v['result']['angle_of_repose_deg']:.2f}" if v else "-" for v in vals]
+        w = [f"{v['result']['wall_s']:.0f}" if v else "-" for v in vals]
+        lines.append(f"  {i + 1:2d} {''.join('+' if c > 0 else '-' for c in row)}  "
+                     f"angles {', '.join(a)}  wall s {', '.join(w)}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--report", action="store_true", help="only print the table")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    path = os.path.join(a.out, "runs.jsonl")
+    runs = load(path)
+    if not a.report:
+        todo = [spec(row, sd) for row in design() for sd in a.seeds]
+        todo = [s for s in todo if key(s) not in runs]
+        # the slowest first, so that the pool ends together
+        todo.sort(key=lambda s: -(s["grains"] * (7 if s["shear_modulus_pa"] > 1e8 else 1)
+                                  / s["dt_fraction"]))
+        print(f"{len(runs)} runs done, {len(todo)} to run on {a.workers} workers",
+              file=sys.stderr)
+        with ProcessPoolExecutor(a.workers) as ex:
+            futs = {ex.submit(run_one, s, os.path.join(a.out, "states")): s for s in todo}
+            for fut in as_completed(futs):
+                s = futs[fut]
+                try:
+                    res = fut.result()
+                except Exception as exc:  # keep going; the run is retried next time
+                    print(f"FAILED {s}: {exc}", file=sys.stderr)
+                    continue
+                rec = {"key": key(s), "spec": s, "result": res}
+                with open(path, "a") as f:
+                    f.write(json.dumps(rec, default=float) + "\n")
+                runs[rec["key"]] = rec
+                print(f"done {len(runs)}: {s} -> {res['angle_of_repose_deg']:.2f} deg "
+                      f"({res['wall_s']:.0f} s)", file=sys.stderr)
+    print(report(runs, a.seeds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
