@@ -18,11 +18,76 @@ def build_parser():
     r.add_argument("--seed", type=int, default=0, help="seed of the random inverse solutions")
     r.add_argument("--margin", type=float, default=0.5,
                    help="TOST equivalence margin for the validation [deg] (default 0.5)")
+    e = sub.add_parser("edem", help="run demcal's test at the study's EDEM parameter sets "
+                       "(tables 06, 08, 14) and compare the angles")
+    e.add_argument("--tables", nargs="+", default=["06", "08", "14"],
+                   choices=["06", "08", "14"])
+    e.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    e.add_argument("--workers", type=int, default=2)
+    e.add_argument("--out", default="edem-reference",
+                   help="folder of runs.jsonl, states/, comparison.json, edem.png")
+    e.add_argument("--apparatus", help="TOML file with an [apparatus] table (lengths in mm, "
+                   "as [virtual_test.apparatus] of a study file); default: the test's")
+    e.add_argument("--grains", type=int, default=None)
+    e.add_argument("--filling", choices=("planar", "axial", "tapered"), default=None)
+    e.add_argument("--rolling-model", choices=("standard", "rvd", "epsd"), default=None)
+    e.add_argument("--shear-modulus", type=float, default=None)
+    e.add_argument("--report", action="store_true",
+                   help="only compare what OUT/runs.jsonl holds (no simulation)")
+    e.add_argument("--json", action="store_true")
     return p
+
+
+def _edem(args) -> int:
+    import tomllib
+
+    from demcal.errors import InputError
+    from demcal.study import edem
+
+    settings = {}
+    if args.apparatus:
+        try:
+            with open(args.apparatus, "rb") as fh:
+                doc = tomllib.load(fh)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise InputError("--apparatus", f"cannot read {args.apparatus!r}: {exc}") from None
+        app = doc.get("apparatus", doc.get("virtual_test", {}).get("apparatus"))
+        if not isinstance(app, dict):
+            raise InputError("--apparatus", "the file has no [apparatus] table")
+        from demcal.virtual.repose import apparatus_from_dict, apparatus_to_dict
+
+        settings["apparatus"] = apparatus_to_dict(apparatus_from_dict(app, "apparatus"))
+    for k, v in (("n_grains", args.grains), ("filling", args.filling),
+                 ("rolling_model", args.rolling_model), ("shear_modulus", args.shear_modulus)):
+        if v is not None:
+            settings[k] = v
+    if args.report:
+        runs = edem.load_runs(f"{args.out}/runs.jsonl")
+    else:
+        runs = edem.run_points(args.tables, args.seeds, settings, args.out, args.workers)
+    comps = [c for c in (edem.compare(runs, t, settings) for t in args.tables) if c]
+    out = {"settings": settings, "tables": [c.to_dict() for c in comps]}
+    with open(f"{args.out}/comparison.json", "w") as fh:
+        json.dump(out, fh, indent=2, default=float)
+    if comps:
+        edem.draw_comparison(comps, f"{args.out}/edem.png", title="demcal vs the study's EDEM")
+    if args.json:
+        print(json.dumps(out, indent=2, default=float))
+    else:
+        for c in comps:
+            sig = (f"; significant: demcal {', '.join(c.significant) or 'none'}, study "
+                   f"{', '.join(c.study_significant)}" if c.study_significant else "")
+            print(f"table {c.table}: {len(c.points)} points, {c.n_runs} runs, offset "
+                  f"{c.offset_deg:+.2f} deg, slope {c.slope:.2f}, r {c.r:.2f}, seed SD "
+                  f"{c.seed_sd_deg:.2f} deg{sig}")
+    print(f"wrote {args.out}/comparison.json and edem.png", file=sys.stderr)
+    return 0
 
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
+    if args.action == "edem":
+        return _edem(args)
     from demcal.errors import InputError
     from demcal.study.report import render
     from demcal.study.reproduce import reproduce
