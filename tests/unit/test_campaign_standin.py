@@ -82,9 +82,8 @@ def standin_toml(tmp_path, delay=0.0, edit=None):
     text = files("demcal").joinpath("data/studies/wheat2025.toml").read_text()
     text = text.replace('name = "repose"', 'name = "standin"')
     if delay:
-        text = text.replace("shear_modulus = 1.0e7\n\n# The physical",
-                            f"shear_modulus = 1.0e7\noptions = {{ delay = {delay} }}\n\n"
-                            "# The physical")
+        text = text.replace("shear_modulus = 1.0e7\n",
+                            f"shear_modulus = 1.0e7\noptions = {{ delay = {delay} }}\n", 1)
         assert "delay" in text
     if edit is not None:
         text = edit(text)

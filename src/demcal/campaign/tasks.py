@@ -147,7 +147,7 @@ def _progress_info(args, kwargs) -> dict:
     return out
 
 
-def _accepts(fn, name: str) -> bool:
+def accepts(fn, name: str) -> bool:
     try:
         sig = inspect.signature(fn)
     except (TypeError, ValueError):
@@ -182,9 +182,9 @@ def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None 
     """
     t0 = time.perf_counter()
     kw = dict(kwargs)
-    if progress_path and _accepts(fn, "progress"):
+    if progress_path and accepts(fn, "progress"):
         kw["progress"] = ProgressFile(progress_path, t_end=kw.get("t_end"))
-    if out_dir and _accepts(fn, "out_dir"):
+    if out_dir and accepts(fn, "out_dir"):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         kw["out_dir"] = out_dir
     try:

@@ -46,7 +46,7 @@ from .presets import apply_preset
 from .progress import Progress
 from .schema import PROPERTIES, Study, check_property
 from .store import Store, canonical, input_hash
-from .tasks import execute_run, get_test
+from .tasks import accepts, execute_run, get_test
 
 
 class CampaignIncomplete(DemcalError):
@@ -124,6 +124,7 @@ class Campaign:
             "seed": int(seed),
             "shear_modulus": vt.shear_modulus,
             "options": vt.options,
+            "apparatus": vt.apparatus,
             "pairs": {k: float(v) for k, v in sorted(params.items())},
             "grain": self.study.grain.to_dict(),
             "materials": {k: m.to_dict() for k, m in self.study.materials.items()},
@@ -137,6 +138,8 @@ class Campaign:
               "pairs": dict(s.parameters)}
         if vt.shear_modulus is not None:
             kw["shear_modulus"] = vt.shear_modulus
+        if vt.apparatus and accepts(self.test.fn, "apparatus"):
+            kw["apparatus"] = dict(vt.apparatus)
         kw.update(vt.options)
         return kw
 

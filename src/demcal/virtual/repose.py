@@ -133,6 +133,91 @@ class FunnelGeometry:
         return 0.5 * min(self.plate_size)
 
 
+#: the keys of an apparatus table (study file ``[virtual_test.apparatus]``), lengths in mm
+APPARATUS_KEYS = ("outlet_diameter_mm", "outlet_height_mm", "top_diameter_mm",
+                  "top_height_mm", "base", "plate_size_mm", "base_diameter_mm",
+                  "factory_height_mm", "factory_fill", "insert_speed", "rate",
+                  "funnel_material")
+
+
+def apparatus_from_dict(d: dict | None, where: str = "apparatus") -> FunnelGeometry:
+    """The apparatus of a study file's ``[virtual_test.apparatus]`` table (lengths in mm,
+    keys :data:`APPARATUS_KEYS`, each optional: the defaults of :class:`FunnelGeometry`),
+    checked; an unknown key or a value out of range is an InputError naming
+    ``where.key``."""
+    from dataclasses import replace
+
+    d = dict(d or {})
+    unknown = sorted(set(d) - set(APPARATUS_KEYS))
+    if unknown:
+        raise InputError(f"{where}.{unknown[0]}", "unknown apparatus field; valid: "
+                         f"{', '.join(APPARATUS_KEYS)}")
+    kw = {}
+    for k, v in d.items():
+        name = k[:-3] if k.endswith("_mm") else k
+        if k == "plate_size_mm":
+            vals = [v, v] if isinstance(v, int | float) else list(v)
+            if len(vals) != 2:
+                raise InputError(f"{where}.{k}", f"expected a size or [x, y], got {v!r}")
+            kw[name] = tuple(check_range(f"{where}.{k}", x) * 1e-3 for x in vals)
+        elif k.endswith("_mm"):
+            kw[name] = check_range(f"{where}.{k}", v) * 1e-3
+        elif k in ("base", "funnel_material"):
+            if not isinstance(v, str):
+                raise InputError(f"{where}.{k}", f"expected a name, got {v!r}")
+            kw[name] = v
+        else:
+            kw[name] = check_range(f"{where}.{k}", v)
+    return replace(FunnelGeometry(), **kw).checked(prefix=f"{where}.", mm=True)
+
+
+def apparatus_to_dict(geo: FunnelGeometry) -> dict:
+    """The inverse of :func:`apparatus_from_dict` (every key, lengths in mm)."""
+    return {"outlet_diameter_mm": 1e3 * geo.outlet_diameter,
+            "outlet_height_mm": 1e3 * geo.outlet_height,
+            "top_diameter_mm": 1e3 * geo.top_diameter, "top_height_mm": 1e3 * geo.top_height,
+            "base": geo.base, "plate_size_mm": [1e3 * x for x in geo.plate_size],
+            "base_diameter_mm": 1e3 * geo.base_diameter,
+            "factory_height_mm": 1e3 * geo.factory_height, "factory_fill": geo.factory_fill,
+            "insert_speed": geo.insert_speed, "rate": geo.rate,
+            "funnel_material": geo.funnel_material}
+
+
+#: options of :func:`run_repose` a study file may set (``[virtual_test.options]``)
+OPTION_KEYS = ("settle", "t_end", "ke_per_grain", "dt", "dt_fraction", "n_templates",
+               "rolling_model", "filling", "chunk")
+
+
+def check_options(options: dict | None, where: str = "options") -> dict:
+    """Check the keyword options of :func:`run_repose` given in a study file before any
+    simulation runs: an unknown key or a value out of range is an InputError naming
+    ``where.key`` and what is accepted. Returns a copy."""
+    from demcal.grain.model import FILLINGS
+
+    out = dict(options or {})
+    for k, v in out.items():
+        f = f"{where}.{k}"
+        if k not in OPTION_KEYS:
+            raise InputError(f, f"unknown option of the repose test; valid: "
+                             f"{', '.join(OPTION_KEYS)}")
+        choices = {"settle": SETTLE_MODES, "rolling_model": ROLLING_MODELS,
+                   "filling": FILLINGS}.get(k)
+        if choices is not None:
+            if v not in choices:
+                raise InputError(f, f"{v!r} is not one of: {', '.join(choices)}")
+        elif k == "n_templates":
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise InputError(f, f"expected an integer, got {v!r}")
+            check_range(f, v, 1, 1000)
+        else:
+            hi = {"t_end": 100.0, "ke_per_grain": 1e-3, "dt": 1e-3, "dt_fraction": 0.4,
+                  "chunk": 1.0}[k]
+            if isinstance(v, bool):
+                raise InputError(f, f"expected a number, got {v!r}")
+            check_range(f, v, 0.0, hi, lo_open=True)
+    return out
+
+
 @dataclass
 class ReposeResult:
     """Outcome of one virtual funnel test.
@@ -276,6 +361,7 @@ def run_repose(
     filling: str = "planar",
     dt_fraction: float | None = None,
     keep_state: bool = False,
+    apparatus: dict | None = None,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
 
@@ -320,11 +406,18 @@ def run_repose(
     keep_state : bool
         Return the final sphere and body arrays in ``result.state`` (so that the pile
         can be measured again without simulating).
+    apparatus : dict, optional
+        The apparatus as a study file writes it (:func:`apparatus_from_dict`, lengths in
+        mm), instead of ``geometry``.
     """
     from demcal.dem import Simulation
 
     if settle not in SETTLE_MODES:
         raise InputError("settle", f"expected one of {', '.join(SETTLE_MODES)}, got {settle!r}")
+    if apparatus is not None:
+        if geometry is not None:
+            raise InputError("apparatus", "give the apparatus or a geometry, not both")
+        geometry = apparatus_from_dict(apparatus)
     geo = (geometry or FunnelGeometry()).checked()
     n_grains = int(check_range("n_grains", n_grains, 1, 100000))
     if t_end is None:
