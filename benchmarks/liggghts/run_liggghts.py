@@ -184,8 +184,11 @@ def _workdir(workdir, name):
 # --- single impacts ------------------------------------------------------------------
 
 
-def impact_plate(e, v=1.0, radius=2e-3, mu=0.5, mur=0.1, dt=None, workdir=None, keep=False):
-    """A wheat sphere hits a steel plane (zplane primitive) normally at ``v`` [m/s].
+def impact_plate(e, v=1.0, radius=2e-3, mu=0.5, mur=0.1, dt=None, workdir=None, keep=False,
+                 gap=None):
+    """A wheat sphere hits a steel plane (zplane primitive) normally at ``v`` [m/s],
+    starting ``gap`` [m] above it (default 2 % of the radius; the gap sets where within
+    a step the contact begins).
 
     Returns dict(e_in, rebound_ratio = v_out/v_in, contact_time [s] (overlap > 0),
     contact_time_theory [s] (undamped Hertz), wall_s).
@@ -196,7 +199,7 @@ def impact_plate(e, v=1.0, radius=2e-3, mu=0.5, mur=0.1, dt=None, workdir=None, 
     m = WHEAT["rho"] * 4.0 / 3.0 * math.pi * radius**3
     e_star = effective_modulus(WHEAT, STEEL)
     tc = hertz_contact_time(m, radius, e_star, v)
-    gap = 0.02 * radius
+    gap = 0.02 * radius if gap is None else float(gap)
     n_steps = int(math.ceil((gap / v + 3.0 * tc) / dt))
     pair = (e, mu, mur)
     lo = (-4 * radius, -4 * radius, -radius)
