@@ -83,6 +83,23 @@ def _figure_png(kind, data):
         ax.set_xlabel("simulation")
         ax.set_ylabel("angle of repose [deg]")
         ax.legend(fontsize=7)
+    elif kind == "edem":
+        marks = {"06": ("o", "tab:blue"), "08": ("s", "tab:orange"), "14": ("^", "tab:green")}
+        allv = []
+        for t in data["tables"]:
+            xs = [q["study_deg"] for q in t["points"]]
+            ys = [q["demcal_deg"] for q in t["points"]]
+            es = [0.0 if q["sd_deg"] != q["sd_deg"] else q["sd_deg"] for q in t["points"]]
+            allv += xs + ys
+            m, c = marks.get(t["table"], ("o", None))
+            ax.errorbar(xs, ys, yerr=es, fmt=m, color=c, ms=4, capsize=2,
+                        label=f"table {t['table']}: offset {t['offset_deg']:+.1f}, "
+                              f"r {t['r']:.2f}")
+        lo, hi = min(allv) - 1, max(allv) + 1
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+        ax.set_xlabel("study's EDEM angle [deg]")
+        ax.set_ylabel("demcal's angle [deg]")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

@@ -599,6 +599,33 @@ def _validation(o: _Out, margin):
     return res
 
 
+def _edem_reference(o: _Out):
+    """demcal's own test at the study's EDEM parameter sets (``demcal study edem``), from
+    the measured runs shipped in ``data/study2025/demcal_edem_reference.json``."""
+    import json
+    from importlib.resources import files
+
+    res = files("demcal") / "data" / "study2025" / "demcal_edem_reference.json"
+    if not res.is_file():
+        return None
+    d = json.loads(res.read_text(encoding="utf-8"))
+    o.h("demcal's virtual test against the study's EDEM runs")
+    o.p(f"demcal's funnel test run at every parameter set of tables 06, 08 and 14 "
+        f"({d.get('seeds', '?')} seeds each; {d.get('note', '')}). Measured with "
+        f"`{d.get('command', 'demcal study edem')}` on engine {d.get('engine', '?')}.")
+    rows = []
+    for t in d["tables"]:
+        sig = ", ".join(t.get("significant") or []) or ("none" if t.get("study_significant")
+                                                        else "-")
+        rows.append([t["table"], len(t["points"]), t["offset_deg"], t["slope"], t["r"],
+                     t["seed_sd_deg"], sig, ", ".join(t.get("study_significant") or []) or "-"])
+    o.table(["table", "points", "offset demcal - study [deg]", "slope", "r",
+             "seed SD [deg]", "significant (demcal, 5 %)", "significant (study)"], rows)
+    o.fig("edem", {"tables": d["tables"]}, "demcal vs the study's EDEM: design-point means "
+          "(+- SD over seeds) against the published angles; dashed: equal")
+    return d
+
+
 def reproduce(random_state=0, margin=0.5) -> StudyReproduction:
     """Recompute the study (see module docstring). Deterministic for a given seed."""
     o = _Out()
@@ -611,6 +638,7 @@ def reproduce(random_state=0, margin=0.5) -> StudyReproduction:
     full, red, box = _bbd(o, pb_s)
     inv = _inverse(o, full, red, box, random_state)
     val = _validation(o, margin)
+    edem = _edem_reference(o)
     o.r.summary = {
         "true_density_kg_m3": gf.true_density.mean,
         "pb_steel_significant": pb_s.significant(ALPHA),
@@ -624,4 +652,8 @@ def reproduce(random_state=0, margin=0.5) -> StudyReproduction:
         "inverse_reduced": inv["reduced"].to_dict(),
         "validation": {k: val[k] for k in ("one_sample", "welch", "tost", "verdict")},
     }
+    if edem is not None:
+        o.r.summary["demcal_vs_edem"] = {t["table"]: {k: t[k] for k in ("offset_deg", "r",
+                                                                          "slope")}
+                                         for t in edem["tables"]}
     return o.r
