@@ -677,6 +677,8 @@ class Study:
     alpha: float = 0.05
     max_missing: float = 0.25
     seeds: Seeds = field(default_factory=Seeds)
+    #: ``design.replicates = "auto"``: {"seed_sd", "detect_effect", "power"} that set it
+    replicate_rule: dict | None = None
     presets: dict[str, Preset] = field(default_factory=dict)
     preset: str = "faithful"
 
@@ -714,6 +716,8 @@ class Study:
             "virtual_test": self.virtual_test.to_dict(),
             "target": self.target.to_dict(),
             "design": {"replicates": self.replicates, "alpha": self.alpha,
+                       "max_missing": self.max_missing} if self.replicate_rule is None else
+                      {"replicates": "auto", **self.replicate_rule, "alpha": self.alpha,
                        "max_missing": self.max_missing},
             "factors": [f.to_dict() for f in self.factors],
             "stages": self.stages.to_dict(),
@@ -763,7 +767,8 @@ class Study:
                 raise InputError(f"factors[{i}]", f"{f.key} is already a factor")
 
         design = d.get("design", {})
-        _take(design, "design", {"replicates", "alpha", "max_missing"})
+        _take(design, "design", {"replicates", "alpha", "max_missing", "seed_sd",
+                                 "detect_effect", "power"})
         if "target" not in d:
             raise InputError("target", "missing (required): the measured response to match")
         stages = Stages.from_dict(_req(d, "stages", ""), ids, set(materials))
@@ -775,6 +780,27 @@ class Study:
         preset = _str(head, "preset", "study", "faithful")
         if preset not in presets and preset not in BUILTIN:
             raise InputError("study.preset", f"unknown preset {preset!r}")
+        alpha = _num(design, "alpha", "design", 0.05, lo=0.0, hi=1.0, lo_open=True,
+                     hi_open=True)
+        rule = None
+        if design.get("replicates") == "auto":
+            # as many replicates as the screening needs to find the smallest effect that
+            # matters, given the virtual test's seed-to-seed SD (demcal.doe.replicates)
+            from demcal.doe import replicates_for_effect
+
+            rule = {"seed_sd": _num(design, "seed_sd", "design", lo=0.0, lo_open=True),
+                    "detect_effect": _num(design, "detect_effect", "design", lo=0.0,
+                                          lo_open=True),
+                    "power": _num(design, "power", "design", 0.8, lo=0.0, hi=1.0,
+                                  lo_open=True, hi_open=True)}
+            n_runs = max(g.runs for g in stages.screening) if stages.screening else 12
+            replicates = replicates_for_effect(rule["seed_sd"], rule["detect_effect"],
+                                               n_runs, alpha, rule["power"])
+        else:
+            for k in ("seed_sd", "detect_effect", "power"):
+                if k in design:
+                    raise InputError(f"design.{k}", 'only with replicates = "auto"')
+            replicates = _int(design, "replicates", "design", 3, lo=1)
         return cls(
             name=_str(head, "name", "study", "study"),
             title=_str(head, "title", "study", "calibration study"),
@@ -786,11 +812,11 @@ class Study:
             target=Target.from_dict(d["target"]),
             factors=factors,
             stages=stages,
-            replicates=_int(design, "replicates", "design", 3, lo=1),
+            replicates=replicates,
             max_missing=_num(design, "max_missing", "design", 0.25, lo=0.0, hi=1.0,
                              hi_open=True),
-            alpha=_num(design, "alpha", "design", 0.05, lo=0.0, hi=1.0, lo_open=True,
-                       hi_open=True),
+            alpha=alpha,
+            replicate_rule=rule,
             seeds=Seeds.from_dict(d.get("seeds", {})),
             presets=presets,
             preset=preset,

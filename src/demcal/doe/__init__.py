@@ -9,6 +9,7 @@ from demcal.doe.designs import (
     to_coded,
     to_natural,
 )
+from demcal.doe.replicates import replicates_for_effect
 from demcal.doe.steepest import select_step, steepest_ascent_path, stop_index, walk_path
 
 __all__ = [
@@ -16,6 +17,7 @@ __all__ = [
     "box_behnken",
     "central_composite",
     "plackett_burman",
+    "replicates_for_effect",
     "select_step",
     "steepest_ascent_path",
     "stop_index",
