@@ -92,17 +92,6 @@ def run_one(s: dict, states_dir: str) -> dict:
     return d
 
 
-def load(path):
-    out = {}
-    if os.path.exists(path):
-        with open(path) as f:
-            for line in f:
-                if line.strip():
-                    rec = json.loads(line)
-                    out[rec["key"]] = rec
-    return out
-
-
 def report(runs: dict, seeds) -> str:
     import numpy as np
 
@@ -147,7 +136,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "runs.jsonl")
-    runs = load(path)
+    from demcal.study.edem import load_runs  # the same JSONL of keyed records
+
+    runs = load_runs(path)
     if not a.report:
         todo = [spec(row, sd) for row in design() for sd in a.seeds]
         todo = [s for s in todo if key(s) not in runs]
