@@ -12,6 +12,7 @@ simulating); a rerun skips what is there.
 
     python benchmarks/repose_sensitivity.py --out runs/sensitivity [--workers 2] [--seeds 0 1]
     python benchmarks/repose_sensitivity.py --out runs/sensitivity --report   # table only
+    python benchmarks/repose_sensitivity.py --out runs/sensitivity --report --remeasure
 
 Factors and levels (low / high): outlet height 50 / 80 mm; outlet diameter 20 / 30 mm;
 top diameter 80 / 120 mm; base: the open 200 mm plate / an 80 mm disc the grains
@@ -92,7 +93,30 @@ def run_one(s: dict, states_dir: str) -> dict:
     return d
 
 
-def report(runs: dict, seeds) -> str:
+def remeasure(rec: dict) -> float:
+    """The run's angle measured again from its kept final state with the current code
+    (``demcal.virtual.repose.measure_repose``)."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from demcal.errors import InputError
+    from demcal.virtual.repose import FunnelGeometry, measure_repose
+
+    s = rec["spec"]
+    st = np.load(rec["result"]["state_file"])
+    geo = replace(FunnelGeometry(), outlet_height=1e-3 * s["outlet_height_mm"],
+                  base=s["base"])
+    try:
+        return measure_repose(SimpleNamespace(sphere_pos=st["sphere_pos"],
+                                              sphere_radius=st["sphere_radius"]),
+                              geo).angle_deg
+    except InputError:
+        return float("nan")
+
+
+def report(runs: dict, seeds, fresh: bool = False) -> str:
     import numpy as np
 
     from demcal.analysis import screening_anova
@@ -104,6 +128,8 @@ def report(runs: dict, seeds) -> str:
             rec = runs.get(key(spec(row, sd)))
             if rec is None:
                 continue
+            if fresh:
+                rec["result"]["angle_of_repose_deg"] = remeasure(rec)
             rows.append(row)
             y.append(rec["result"]["angle_of_repose_deg"])
     if len(y) < len(FACTORS) + 3:
@@ -133,6 +159,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--report", action="store_true", help="only print the table")
+    ap.add_argument("--remeasure", action="store_true",
+                    help="measure every kept final state again with the current code")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "runs.jsonl")
@@ -162,7 +190,7 @@ def main(argv=None) -> int:
                 runs[rec["key"]] = rec
                 print(f"done {len(runs)}: {s} -> {res['angle_of_repose_deg']:.2f} deg "
                       f"({res['wall_s']:.0f} s)", file=sys.stderr)
-    print(report(runs, a.seeds))
+    print(report(runs, a.seeds, fresh=a.remeasure))
     return 0
 
 
