@@ -1,9 +1,11 @@
-"""demcal.analysis: screening ANOVA, response surfaces, inverse solve, validation tests.
+"""demcal.analysis: screening ANOVA, response surfaces, inverse solve, validation tests,
+and the Gaussian-process surrogates of the sequential Bayesian route.
 
-statsmodels and scipy are imported inside the functions that need them, so importing
-this package stays cheap.
+statsmodels, scipy and scikit-learn are imported inside the functions that need them, so
+importing this package stays cheap.
 """
 
+from demcal.analysis.bayes import BayesianCalibrator, TargetSurrogate
 from demcal.analysis.inverse import InverseResult, inverse_solve
 from demcal.analysis.screening import ScreeningResult, screening_anova
 from demcal.analysis.surface import ResponseSurface, model_terms
@@ -16,9 +18,11 @@ from demcal.analysis.validation import (
 )
 
 __all__ = [
+    "BayesianCalibrator",
     "InverseResult",
     "ResponseSurface",
     "ScreeningResult",
+    "TargetSurrogate",
     "compare_to_measurement",
     "inverse_solve",
     "model_terms",
