@@ -662,6 +662,7 @@ class Study:
     seeds: Seeds = field(default_factory=Seeds)
     presets: dict[str, Preset] = field(default_factory=dict)
     preset: str = "faithful"
+    bayes: Any = None  # demcal.campaign.bayes.BayesSettings ([bayes]); None: its defaults
 
     # ----------------------------------------------------------------- queries
     def factor(self, fid: str) -> Factor:
@@ -702,13 +703,14 @@ class Study:
             "stages": self.stages.to_dict(),
             "seeds": self.seeds.to_dict(),
             "presets": {k: p.to_dict() for k, p in self.presets.items()},
+            **({"bayes": self.bayes.to_dict()} if self.bayes is not None else {}),
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> Study:
         """Validate a parsed study file; raise InputError naming the first bad field."""
         _take(d, "", {"study", "materials", "grain", "bench", "virtual_test", "target",
-                      "design", "factors", "stages", "seeds", "presets"})
+                      "design", "factors", "stages", "seeds", "presets", "bayes"})
         head = d.get("study", {})
         _take(head, "study", {"name", "title", "particle", "preset"})
         mats_d = _req(d, "materials", "")
@@ -758,6 +760,12 @@ class Study:
         preset = _str(head, "preset", "study", "faithful")
         if preset not in presets and preset not in BUILTIN:
             raise InputError("study.preset", f"unknown preset {preset!r}")
+        target = Target.from_dict(d["target"])
+        bayes = None
+        if "bayes" in d:  # the Bayesian route's settings (demcal calibrate --method bayes)
+            from demcal.campaign.bayes import BayesSettings
+
+            bayes = BayesSettings.from_dict(d["bayes"], ids, set(materials), target.response)
         return cls(
             name=_str(head, "name", "study", "study"),
             title=_str(head, "title", "study", "calibration study"),
@@ -766,7 +774,7 @@ class Study:
             grain=Grain.from_dict(_req(d, "grain", "")),
             bench=bench,
             virtual_test=VirtualTestSpec.from_dict(d.get("virtual_test", {})),
-            target=Target.from_dict(d["target"]),
+            target=target,
             factors=factors,
             stages=stages,
             replicates=_int(design, "replicates", "design", 3, lo=1),
@@ -777,6 +785,7 @@ class Study:
             seeds=Seeds.from_dict(d.get("seeds", {})),
             presets=presets,
             preset=preset,
+            bayes=bayes,
         )
 
     def with_changes(self, **kw) -> Study:

@@ -1,0 +1,592 @@
+"""The sequential Bayesian route: ``demcal calibrate --method bayes``.
+
+Beside the study's Plackett-Burman -> steepest ascent -> Box-Behnken route, on the same
+store, run keys, report and exports:
+
+1. **Start**: a space-filling design over the factors' ranges (``[bayes] design``: a
+   Latin hypercube or a scrambled Sobol sample, ``initial`` points, default twice the
+   number of factors), each point simulated once per target.
+2. **Surrogates**: one Gaussian process per target response, its noise learned from
+   the runs (confirmation replicates included); :mod:`demcal.analysis.bayes`.
+3. **Stop check** after every batch: the chosen point is the maximum of the posterior
+   of the parameters given every measured target; if the surrogates put every target
+   within its tolerance there with probability >= ``probability``, confirmation runs
+   (``stages.validation.replicates`` per target, the seeds of the PB route's validation)
+   are simulated at it and compared with the measurement by the t-tests and TOST of
+   :func:`demcal.analysis.compare_to_measurement`. The route stops when they agree
+   (``agreement = "tost"``: equivalence within the tolerance is shown; ``"mean"``: the
+   confirmation mean is within the tolerance). A failed confirmation is data: its runs
+   (replicates) enter the surrogates, and the search goes on.
+4. **Batches** of ``batch`` points (default: as many as there are workers) maximise the
+   expected feasibility aimed at the measured values (kriging believer for the batch).
+5. **Budget**: at most ``max_simulations`` simulations in all, confirmation runs
+   included; a batch is never started if it would leave no room for a confirmation.
+   If the surrogates show a target outside what the factor ranges can reach (mu +/- 3
+   SD over the whole box), the route confirms at the point nearest it and says so,
+   with the evidence, as the PB route does.
+
+Every run goes through :meth:`Campaign.run_batch` (the same SQLite store, the same
+input hashes: a run is reused whichever route asked for it first). The whole route is a
+deterministic function of the study and of the runs' results (every random choice is
+seeded from ``[bayes] seed``; the fits use one BLAS thread), so a rerun after a kill
+replays the decisions, finds each batch already in the store and continues where it
+stopped. A run's seed is ``seed + 100000 x target index + point index``; confirmation
+``k`` uses ``seeds.validation + 100000 x target index + 1000 k + replicate`` (the PB
+route's validation seeds for ``k = 0``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from demcal.errors import InputError
+
+from .schema import _int, _num, _str, _take
+from .workflow import Campaign, CampaignIncomplete, _jsonable, _pictures
+
+PRIORS = ("uniform", "bench")
+AGREEMENT = ("tost", "mean")
+MAX_SIMULATIONS = 10000
+
+
+# --------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class BayesTarget:
+    """One measured response the route must reproduce, on one plate.
+
+    ``tolerance`` (response units) is the half-width within which the target counts
+    as met and the TOST margin of its confirmation; ``None``: the study's
+    ``stages.validation.equivalence_margin``.
+    """
+
+    name: str
+    plate: str
+    response: str
+    mean: float
+    sd: float
+    n: int
+    tolerance: float | None = None
+
+    def to_dict(self) -> dict:
+        d = {"name": self.name, "plate": self.plate, "response": self.response,
+             "mean": self.mean, "sd": self.sd, "n": self.n}
+        if self.tolerance is not None:
+            d["tolerance"] = self.tolerance
+        return d
+
+    @classmethod
+    def from_dict(cls, d, where, materials, response) -> BayesTarget:
+        _take(d, where, {"name", "plate", "response", "mean", "sd", "n", "tolerance"})
+        plate = _str(d, "plate", where)
+        if plate not in materials:
+            raise InputError(f"{where}.plate", f"unknown material {plate!r}; materials: "
+                             f"{', '.join(sorted(materials))}")
+        tol = d.get("tolerance")
+        return cls(
+            name=_str(d, "name", where, plate),
+            plate=plate,
+            response=_str(d, "response", where, response),
+            mean=_num(d, "mean", where),
+            sd=_num(d, "sd", where, lo=0.0, lo_open=True),
+            n=_int(d, "n", where, lo=2),
+            tolerance=None if tol is None else _num(d, "tolerance", where, lo=0.0,
+                                                    lo_open=True),
+        )
+
+
+@dataclass(frozen=True)
+class BayesSettings:
+    """The ``[bayes]`` section of a study file (every field optional).
+
+    - ``factors``: factor ids to calibrate (default: every factor); the others stay at
+      their middle level;
+    - ``targets``: ``[[bayes.targets]]`` tables (``plate``, ``mean``, ``sd``, ``n``,
+      optional ``name``, ``response``, ``tolerance``); default: the study's ``[target]``
+      on each of ``stages.validation.plates``;
+    - ``priors``: ``"uniform"`` over the ranges, or ``"bench"``: each factor a normal at
+      its bench value with its bench SD (``bench.PAIR.sd``), truncated to its range;
+    - ``initial`` (0 = twice the number of factors, at least factors + 3) points of a
+      ``design`` (``"lhs"``
+      or ``"sobol"``); ``batch`` points per step (0 = the number of workers);
+    - ``probability`` in (0, 1): the stop rule's probability that every target is met;
+    - ``max_simulations``: all simulations of the route, confirmation runs included;
+    - ``agreement``: ``"tost"`` or ``"mean"`` (see the module docstring);
+    - ``seed``: base seed of the runs and of every random choice; ``posterior_samples``.
+    """
+
+    factors: tuple[str, ...] = ()
+    targets: tuple[BayesTarget, ...] = ()
+    priors: str = "uniform"
+    initial: int = 0
+    design: str = "lhs"
+    batch: int = 0
+    probability: float = 0.9
+    max_simulations: int = 20
+    agreement: str = "tost"
+    seed: int = 5000
+    posterior_samples: int = 1000
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {
+            "priors": self.priors, "initial": self.initial, "design": self.design,
+            "batch": self.batch, "probability": self.probability,
+            "max_simulations": self.max_simulations, "agreement": self.agreement,
+            "seed": self.seed, "posterior_samples": self.posterior_samples,
+        }
+        if self.factors:
+            d["factors"] = list(self.factors)
+        if self.targets:
+            d["targets"] = [t.to_dict() for t in self.targets]
+        return d
+
+    @classmethod
+    def from_dict(cls, d, factor_ids, materials, response, where="bayes") -> BayesSettings:
+        _take(d, where, {"factors", "targets", "priors", "initial", "design", "batch",
+                         "probability", "max_simulations", "agreement", "seed",
+                         "posterior_samples"})
+        fac = d.get("factors", [])
+        if not isinstance(fac, list):
+            raise InputError(f"{where}.factors", "expected a list of factor ids")
+        for i, f in enumerate(fac):
+            if f not in factor_ids:
+                raise InputError(f"{where}.factors[{i}]",
+                                 f"unknown factor {f!r}; factors: {', '.join(factor_ids)}")
+        if len(set(fac)) != len(fac):
+            raise InputError(f"{where}.factors", "a factor is listed twice")
+        tg = d.get("targets", [])
+        if not isinstance(tg, list):
+            raise InputError(f"{where}.targets", "expected a list of [[bayes.targets]] tables")
+        targets = tuple(BayesTarget.from_dict(t, f"{where}.targets[{i}]", materials, response)
+                        for i, t in enumerate(tg))
+        names = [t.name for t in targets]
+        for i, n in enumerate(names):
+            if names.index(n) != i:
+                raise InputError(f"{where}.targets[{i}].name",
+                                 f"two targets are named {n!r} (a name defaults to the plate)")
+        from demcal.analysis.bayes import DESIGNS
+
+        return cls(
+            factors=tuple(fac),
+            targets=targets,
+            priors=_str(d, "priors", where, "uniform", choices=PRIORS),
+            initial=_int(d, "initial", where, 0, lo=0, hi=MAX_SIMULATIONS),
+            design=_str(d, "design", where, "lhs", choices=DESIGNS),
+            batch=_int(d, "batch", where, 0, lo=0, hi=MAX_SIMULATIONS),
+            probability=_num(d, "probability", where, 0.9, lo=0.0, hi=1.0, lo_open=True,
+                             hi_open=True),
+            max_simulations=_int(d, "max_simulations", where, 20, lo=1, hi=MAX_SIMULATIONS),
+            agreement=_str(d, "agreement", where, "tost", choices=AGREEMENT),
+            seed=_int(d, "seed", where, 5000, lo=0),
+            posterior_samples=_int(d, "posterior_samples", where, 1000, lo=10, hi=100000),
+        )
+
+
+# --------------------------------------------------------------------------- route
+@dataclass
+class _Point:
+    """One evaluated parameter set: a design or batch point, or one confirmation replicate."""
+
+    index: int
+    kind: str          # "initial", "batch N", "confirmation N"
+    coded: np.ndarray
+    values: dict[str, float]
+    y: np.ndarray      # one response per target (NaN: not measurable)
+    hashes: list[str]
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "kind": self.kind, "coded": self.coded.tolist(),
+                "values": self.values, "responses": self.y.tolist(), "hashes": self.hashes}
+
+
+def resolve(study) -> dict:
+    """The route's effective settings for a study (after its preset): factors, targets
+    with their tolerances, priors (coded), sizes. Raises InputError when the budget
+    cannot hold the start and one confirmation."""
+    cfg = study.bayes or BayesSettings()
+    facs = [study.factor(i) for i in cfg.factors] if cfg.factors else list(study.factors)
+    v = study.stages.validation
+    targets = list(cfg.targets) or [
+        BayesTarget(name=p, plate=p, response=study.target.response, mean=study.target.mean,
+                    sd=study.target.sd, n=study.target.n) for p in v.plates]
+    tol = [t.tolerance if t.tolerance is not None else v.equivalence_margin for t in targets]
+    priors, prior_notes = [], []
+    for f in facs:
+        b = study.bench.get(f.pair)
+        sd = None if b is None else b.sd.get(f.property)
+        if cfg.priors == "bench" and sd:
+            priors.append(((b.value(f.property) - f.middle) / f.half_range, sd / f.half_range))
+            prior_notes.append(f"normal({b.value(f.property):g}, {sd:g}) truncated to the range")
+        else:
+            priors.append(None)
+            prior_notes.append("uniform over the range" + (
+                " (no bench SD for it)" if cfg.priors == "bench" else ""))
+    # twice the number of factors (the issue), and at least d + 3 points: the surrogate
+    # learns d length scales, two variances and the noise (with 4 points for 2 factors the
+    # fits came out wiggly or overconfident on 2 of 10 synthetic problems)
+    n0 = cfg.initial or max(2 * len(facs), len(facs) + 3)
+    reps = v.replicates
+    need = (n0 + reps) * len(targets)
+    if need > cfg.max_simulations:
+        raise InputError(
+            "bayes.max_simulations",
+            f"{cfg.max_simulations} cannot hold the start ({n0} points) and one confirmation "
+            f"({reps} replicates) on {len(targets)} target(s): at least {need} are needed; "
+            "raise it, or lower bayes.initial")
+    return {"cfg": cfg, "factors": facs, "targets": targets, "tolerances": tol,
+            "priors": priors, "prior_notes": prior_notes, "initial": n0, "replicates": reps}
+
+
+def plan(study, preset=None, workers=1) -> dict:
+    """Simulations the route may use (its budget), by kind, as :func:`workflow.plan`."""
+    from .presets import apply_preset
+
+    s, p = apply_preset(study, preset)
+    r = resolve(s)
+    T, cfg = len(r["targets"]), r["cfg"]
+    start, conf = r["initial"] * T, r["replicates"] * T
+    rows = [{"stage": f"bayes start ({r['initial']} points x {T} target(s))", "runs": start},
+            {"stage": f"bayes batches ({cfg.batch or workers} point(s) each)",
+             "runs": cfg.max_simulations - start - conf},
+            {"stage": "bayes confirmation (each)", "runs": conf}]
+    return {"study": s.name, "preset": p.name, "n_grains": s.virtual_test.n_grains,
+            "replicates": 1, "stages": rows, "total": cfg.max_simulations}
+
+
+class BayesCampaign(Campaign):
+    """One invocation of the Bayesian route (same constructor as :class:`Campaign`)."""
+
+    method = "bayes"
+    LABEL = "bayesian calibration"
+
+    def _round(self, coded: np.ndarray) -> np.ndarray:
+        # 1e-4 of a half range is far below any physical meaning, and keeps the run
+        # hashes of a replayed decision identical even if a fit moved in its last bits
+        return np.clip(np.round(np.asarray(coded, float), 4), -1.0, 1.0)
+
+    def _values(self, coded) -> dict[str, float]:
+        return {f.key: float(f"{f.middle + c * f.half_range:.10g}")
+                for f, c in zip(self.r["factors"], coded, strict=True)}
+
+    def _evaluate(self, X: np.ndarray, kind: str, stage: str) -> list[_Point]:
+        """Simulate each coded point once per target; append the points."""
+        r = self.r
+        specs, pts = [], []
+        for x in X:
+            j = len(self.points)
+            vals = self._values(x)
+            params = {**self.current, **vals}
+            hs = []
+            for ti, t in enumerate(r["targets"]):
+                seed = r["cfg"].seed + 100000 * ti + j
+                s = self.spec(stage, f"p{j}", 0, seed, t.plate, params)
+                specs.append(s)
+                hs.append(s.hash)
+            p = _Point(j, kind, np.asarray(x, float), vals, np.full(len(r["targets"]), np.nan),
+                       hs)
+            self.points.append(p)
+            pts.append(p)
+        left = max(0, r["cfg"].max_simulations - self.used - len(specs))
+        resp = self.run_batch(f"bayes {kind}", specs, left)
+        self.used += len(specs)
+        self._fill(pts, resp)
+        return pts
+
+    def _fill(self, pts, resp):
+        T = len(self.r["targets"])
+        for i, p in enumerate(pts):
+            for ti, t in enumerate(self.r["targets"]):
+                v = resp[i * T + ti].get(t.response)
+                p.y[ti] = v if isinstance(v, int | float) and math.isfinite(v) else np.nan
+        lost = [p.index for p in pts if np.isnan(p.y).any()]
+        if lost:
+            self.decide("bayes", f"{len(lost)} point(s) without a measurable response: "
+                        f"{', '.join(f'p{i}' for i in lost)}",
+                        "the virtual test returned no value there (NaN); the surrogate of "
+                        "that target leaves them out", points=lost)
+            frac = sum(np.isnan(p.y).any() for p in self.points) / len(self.points)
+            if frac > self.study.max_missing:
+                raise CampaignIncomplete(
+                    f"bayes: {frac:.0%} of the points have no measurable response (more than "
+                    f"design.max_missing = {self.study.max_missing:g}); the virtual test "
+                    "cannot measure these piles")
+
+    def _confirm(self, x: np.ndarray, k: int) -> dict:
+        """Confirmation ``k`` at coded ``x``: replicates per target, t-tests and TOST."""
+        from demcal.analysis import compare_to_measurement
+
+        st, r = self.study, self.r
+        vals = self._values(x)
+        params = {**self.current, **vals}
+        reps = r["replicates"]
+        specs = []
+        for ti, t in enumerate(r["targets"]):
+            for rep in range(reps):
+                seed = st.seeds.validation + 100000 * ti + 1000 * k + rep
+                specs.append(self.spec(f"bayes-confirm{k + 1}", "chosen", rep, seed, t.plate,
+                                       params, picture=True))
+        left = max(0, r["cfg"].max_simulations - self.used - len(specs))
+        resp = self.run_batch(f"bayes confirmation {k + 1}", specs, left)
+        self.used += len(specs)
+        out, agree = {}, True
+        for ti, t in enumerate(r["targets"]):
+            rs = resp[ti * reps:(ti + 1) * reps]
+            y = np.array([v if isinstance(v := q.get(t.response), int | float) else np.nan
+                          for q in rs], float)
+            fin = y[np.isfinite(y)]
+            if len(fin) < 2:
+                raise CampaignIncomplete(f"bayes confirmation {k + 1} on {t.name}: fewer than "
+                                         "2 measurable replicates; no test is possible")
+            tol = r["tolerances"][ti]
+            cmp = compare_to_measurement(fin, t.mean, t.sd, t.n, margin=tol, alpha=st.alpha)
+            ok = (cmp["tost"]["equivalent"] if r["cfg"].agreement == "tost"
+                  else abs(float(np.mean(fin)) - t.mean) <= tol)
+            agree &= bool(ok)
+            out[t.name] = {**cmp, "plate": t.plate, "agrees": bool(ok),
+                           "pictures": [p for q in rs for p in _pictures(q)],
+                           "responses": rs, "hashes": [s.hash for s in
+                                                       specs[ti * reps:(ti + 1) * reps]]}
+            self.decide(f"bayes confirmation {k + 1} {t.name}",
+                        f"mean {np.mean(fin):.3f} (n = {len(fin)}) vs measured {t.mean:g} +/- "
+                        f"{t.sd:g}: {'agrees' if ok else 'does not agree'} "
+                        f"({r['cfg'].agreement})", cmp["verdict"], sample=fin.tolist())
+        # the replicates are data: one point per replicate, all targets
+        for rep in range(reps):
+            yv = np.array([
+                v if isinstance(v := resp[ti * reps + rep].get(t.response), int | float)
+                and math.isfinite(v) else np.nan for ti, t in enumerate(r["targets"])])
+            self.points.append(_Point(len(self.points), f"confirmation {k + 1}", x.copy(), vals,
+                                      yv, [specs[ti * reps + rep].hash
+                                           for ti in range(len(r["targets"]))]))
+        return {"k": k + 1, "coded": x.tolist(), "values": vals, "agrees": agree,
+                "targets": out}
+
+    def _calibrator(self):
+        from demcal.analysis.bayes import BayesianCalibrator
+
+        r = self.r
+        X = np.array([p.coded for p in self.points])
+        Y = np.array([p.y for p in self.points])
+        return BayesianCalibrator(
+            [t.mean for t in r["targets"]], r["tolerances"],
+            [t.sd / math.sqrt(t.n) for t in r["targets"]], prior=r["priors"],
+            random_state=r["cfg"].seed).fit(X, Y)
+
+    # ------------------------------------------------------------------ the route
+    def run(self) -> dict:
+        t0 = time.time()
+        st = self.study
+        r = self.r = resolve(st)
+        cfg = r["cfg"]
+        facs, targets, T = r["factors"], r["targets"], len(r["targets"])
+        q = cfg.batch or self.progress.workers
+        self.points: list[_Point] = []
+        self.used = 0
+        self.progress.say(
+            f"demcal calibrate --method bayes: study {st.name!r}, preset "
+            f"{self.preset_obj.name} ({self.preset_obj.label or 'as the study file sets'}), "
+            f"{len(facs)} factors, {T} target(s), at most {cfg.max_simulations} simulations, "
+            f"executor {getattr(self.executor, 'name', '?')} x{self.progress.workers}")
+        current = st.bench_parameters()
+        for f in st.factors:
+            current[f.key] = f.middle
+        self.current = current
+        self.start_point = dict(current)
+        from demcal.analysis.bayes import space_filling
+
+        checks, confirmations = [], []
+        try:
+            self.decide(
+                "bayes", f"calibrating {', '.join(f.id for f in facs)} against "
+                + "; ".join(f"{t.name}: {t.response} = {t.mean:g} +/- {tol:g} (plate {t.plate})"
+                            for t, tol in zip(targets, r["tolerances"], strict=True)),
+                f"[bayes] factors and targets; priors: {cfg.priors}; the other factors stay "
+                "at their middle level",
+                priors=dict(zip([f.id for f in facs], r["prior_notes"], strict=True)))
+            X0 = self._round(space_filling(r["initial"], len(facs), cfg.design, cfg.seed))
+            self.decide("bayes start", f"{r['initial']} points of a "
+                        f"{'Latin hypercube' if cfg.design == 'lhs' else 'scrambled Sobol'} "
+                        f"design, {r['initial'] * T} simulations",
+                        "a space-filling start over the factor ranges (twice the number of "
+                        "factors unless bayes.initial says otherwise)")
+            self._evaluate(X0, "initial", "bayes-initial")
+            n_batch = 0
+            while True:
+                it = n_batch + len(confirmations)
+                cal = self._calibrator()
+                ch = cal.choose(it)
+                reach = cal.reachable(it)
+                out = [t.name for t, (lo, hi) in zip(targets, reach, strict=True)
+                       if not lo <= t.mean <= hi]
+                room = cfg.max_simulations - self.used
+                check = {"iteration": it, "simulations": self.used, **ch.to_dict(),
+                         "values": self._values(self._round(ch.x)),
+                         "reachable": [list(x) for x in reach], "unreachable": out,
+                         "noise_sd": [s.noise_sd_ for s in cal.surrogates_]}
+                checks.append(check)
+                words = ", ".join(f"{t.name} {m:.3f} +/- {s:.3f}" for t, m, s in
+                                  zip(targets, ch.mean, ch.sd, strict=True))
+                confirm, why = False, ""
+                just_failed = bool(confirmations) and confirmations[-1]["batches"] == n_batch
+                if out:
+                    confirm = True
+                    why = ("the surrogates show " + "; ".join(
+                        f"{t.name}'s target {t.mean:g} outside the range the factor ranges can "
+                        f"reach ({lo:.3f} to {hi:.3f}, mu +/- 3 SD over the box)"
+                        for t, (lo, hi) in zip(targets, reach, strict=True) if t.name in out)
+                        + "; confirming at the point nearest it")
+                elif ch.probability >= cfg.probability and just_failed:
+                    why = (f"P = {ch.probability:.3f} >= {cfg.probability:g}, but the last "
+                           "confirmation failed and no batch has run since: a batch first (the "
+                           "chosen point moved by its replicates only; on the synthetic "
+                           "problems, confirming there again at once spent the budget on "
+                           "near-identical points)")
+                elif ch.probability >= cfg.probability:
+                    confirm = True
+                    why = (f"P(every target within its tolerance) = {ch.probability:.3f} >= "
+                           f"{cfg.probability:g} at the chosen point")
+                elif room < (1 + r["replicates"]) * T:
+                    confirm = True
+                    why = (f"the budget ({room} simulations left) holds no further point and "
+                           "a confirmation; confirming at the best point")
+                self.decide(f"bayes check {it + 1}",
+                            "chosen point " + ", ".join(f"{k} = {v:.4g}" for k, v in
+                                                        check["values"].items())
+                            + f": P = {ch.probability:.3f} ({words})",
+                            why or f"P < {cfg.probability:g}: a batch",
+                            probability=ch.probability, reachable=reach, simulations=self.used)
+                if confirm:
+                    c = self._confirm(self._round(ch.x), len(confirmations))
+                    c["batches"] = n_batch
+                    c["probability"] = ch.probability
+                    confirmations.append(c)
+                    room = cfg.max_simulations - self.used
+                    if c["agrees"]:
+                        stop = ("confirmed", "the confirmation runs agree with the "
+                                "measurement" + ("" if not out else
+                                                 " (although the surrogates doubted it)"))
+                        break
+                    if out:
+                        stop = ("unreachable", why.split("; confirming")[0] + "; the "
+                                "confirmation runs do not agree with the measurement")
+                        break
+                    if room < (1 + r["replicates"]) * T:
+                        stop = ("budget", f"the confirmation did not agree and the budget "
+                                f"({room} simulations left) holds no further point and "
+                                "confirmation")
+                        break
+                    continue
+                n_q = min(q, (room - r["replicates"] * T) // T)
+                n_batch += 1
+                Xn = self._round(cal.propose(n_q, it))
+                self.decide(f"bayes batch {n_batch}", f"{n_q} point(s) by expected "
+                            "feasibility aimed at the measured value(s)",
+                            (why or f"P < {cfg.probability:g}") + f"; a batch of {n_q} "
+                            "(kriging believer: each point's predicted mean is taken as "
+                            "observed before the next is chosen)",
+                            coded=Xn.tolist())
+                self._evaluate(Xn, f"batch {n_batch}", f"bayes-batch{n_batch}")
+            final = self._calibrator()
+            post = final.posterior(cfg.posterior_samples, 999)
+        finally:
+            self.progress.close()
+        chosen = confirmations[-1]
+        self.current.update(chosen["values"])
+        for f in st.factors:
+            self.set_by[f.key] = (self.LABEL if f in facs else
+                                  "factor middle level (not calibrated by the route)")
+        self.decide("bayes", f"stopped: {stop[0]}", stop[1],
+                    simulations=self.used, points=len(self.points))
+        keys = [f.key for f in facs]
+        nat = np.array([[f.middle + c * f.half_range for f, c in zip(facs, row, strict=True)]
+                        for row in post.samples])
+        bayes = {
+            "factors": [{**f.to_dict(), "key": f.key, "prior": note}
+                        for f, note in zip(facs, r["prior_notes"], strict=True)],
+            "keys": keys,
+            "targets": [{**t.to_dict(), "tolerance": tol}
+                        for t, tol in zip(targets, r["tolerances"], strict=True)],
+            "settings": {**cfg.to_dict(), "initial": r["initial"], "batch": q,
+                         "replicates": r["replicates"]},
+            "points": [p.to_dict() for p in self.points],
+            "checks": checks,
+            "confirmations": [{k: v for k, v in c.items() if k != "targets"}
+                              | {"targets": {n: {"sample": d["sample"], "agrees": d["agrees"],
+                                                 "tost_p": (d["tost"] or {}).get("p")}
+                                             for n, d in c["targets"].items()}}
+                              for c in confirmations],
+            "surrogates": [s.to_dict() for s in final.surrogates_],
+            "chosen": {"values": chosen["values"], "coded": chosen["coded"],
+                       "probability": chosen["probability"]},
+            "posterior": {"keys": keys, "samples": nat.tolist(), "ess": post.ess,
+                          "pool": post.pool, "mean": post.mean.tolist(),
+                          "summary": _quantiles(keys, nat)},
+            "grid": _grid(final, facs) if len(facs) == 2 else None,
+            "stop": {"reason": stop[0], "why": stop[1]},
+            "simulations": {"total": self.used, "points": len(self.points),
+                            "confirmation": sum(len(c["targets"]) * r["replicates"]
+                                                for c in confirmations)},
+        }
+        validation = {n: d for n, d in chosen["targets"].items()}
+        return {
+            "method": "bayes",
+            "study": {"name": st.name, "title": st.title, "particle": st.particle,
+                      "target": st.target.to_dict(), "alpha": st.alpha,
+                      "replicates": st.replicates, "virtual_test": st.virtual_test.to_dict(),
+                      "factors": [f.to_dict() for f in st.factors],
+                      "materials": {k: m.to_dict() for k, m in st.materials.items()},
+                      "bench": {k: b.to_dict() for k, b in st.bench.items()}},
+            "preset": {"name": self.preset_obj.name, "label": self.preset_obj.label,
+                       **self.preset_obj.to_dict()},
+            "engine_version": self.engine_version,
+            "executor": {"name": getattr(self.executor, "name", "?"),
+                         "workers": self.progress.workers},
+            "decisions": self.decisions,
+            "bayes": _jsonable(bayes),
+            "validation": validation,
+            "calibrated": self.final_table(self.current),
+            "runs": {"computed": self.n_computed, "reused": self.n_reused,
+                     "failed": self.n_failed, "total": self.n_computed + self.n_reused},
+            "wall_s": time.time() - t0,
+        }
+
+
+def _quantiles(keys, nat) -> dict:
+    q = np.percentile(nat, [2.5, 50, 97.5], axis=0)
+    return {k: {"mean": float(nat[:, i].mean()), "sd": float(nat[:, i].std(ddof=1)),
+                "q025": float(q[0, i]), "median": float(q[1, i]), "q975": float(q[2, i])}
+            for i, k in enumerate(keys)}
+
+
+def _grid(cal, facs, n=41) -> dict:
+    """The surrogates' mean and SD on an n x n grid of the two factors (coded)."""
+    g = np.linspace(-1, 1, n)
+    A, B = np.meshgrid(g, g)
+    P = np.column_stack([A.ravel(), B.ravel()])
+    mu, sd = cal.predict(P)
+    return {"coded": g.tolist(), "mean": [mu[:, t].reshape(n, n).tolist()
+                                          for t in range(mu.shape[1])],
+            "sd": [sd[:, t].reshape(n, n).tolist() for t in range(mu.shape[1])]}
+
+
+def posterior_csv(result: dict, path) -> Any:
+    """The posterior samples (natural units) and the surrogates' mean responses there."""
+    import csv
+
+    b = result["bayes"]
+    post = b["posterior"]
+    names = [t["name"] for t in b["targets"]]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([*post["keys"], *(f"predicted_{n}" for n in names)])
+        for row, m in zip(post["samples"], post["mean"], strict=True):
+            w.writerow([f"{v:.6g}" for v in row] + [f"{v:.4f}" for v in m])
+    return path
+
+
+__all__ = ["BayesCampaign", "BayesSettings", "BayesTarget", "plan", "posterior_csv",
+           "resolve"]

@@ -1,0 +1,323 @@
+"""The Bayesian route (``demcal calibrate --method bayes``) on synthetic responses with a
+known solution ridge, and on the stand-in test: settings, stop rule, budget, posterior,
+store reuse across routes, report and exports, kill and resume.
+
+The synthetic virtual test below is a known smooth function of the coded factors plus
+seeded noise (SD 0.3 deg, about what the stand-in and a quick pile give). Each random
+seed draws its own function and its own measured value (the function at a random
+interior point), so the ten seeds are ten problems, each with a known ridge
+``{x : f(x) = measured}``.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+import zlib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_campaign_standin import register_standin
+
+from demcal.campaign import tasks
+from demcal.campaign.bayes import BayesCampaign, BayesSettings, BayesTarget, resolve
+from demcal.campaign.executors import SerialExecutor
+from demcal.campaign.schema import Study, load_study
+from demcal.campaign.store import Store
+from demcal.campaign.workflow import result_json
+from demcal.errors import InputError
+
+NOISE = 0.3
+TOL = 1.0
+
+#: factor ids per case, and which plates (targets) each case measures
+CASES = {
+    "2f": (["x2", "x6"], ["steel"]),
+    "4f": (["x1", "x2", "x3", "x6"], ["steel"]),
+    "6f": (["x1", "x2", "x3", "x4", "x5", "x6"], ["steel"]),
+    "3f-2t": (["x2", "x6", "x8"], ["steel", "rubber"]),
+    "6f-2t": (["x2", "x3", "x5", "x6", "x8", "x9"], ["steel", "rubber"]),
+}
+#: factors that touch each plate's pile: the wheat-wheat ones and the plate's own pair
+TOUCH = {"steel": ("wheat-wheat", "wheat-steel"), "rubber": ("wheat-wheat", "wheat-rubber")}
+
+
+def _factors(case):
+    s = load_study()
+    return [s.factor(i) for i in CASES[case][0]]
+
+
+def true_response(case, fseed, plate, coded):
+    """The synthetic mean response of ``plate`` at coded points (n, d): a linear trend
+    with strong and weak factors, an interaction and a curvature."""
+    facs = _factors(case)
+    c = np.atleast_2d(coded)
+    rng = np.random.default_rng([fseed, zlib.crc32(plate.encode())])
+    w = rng.uniform(1.5, 4.0, len(facs)) * rng.choice([-1, 1], len(facs))
+    w[len(facs) // 2:] *= 0.3  # half of the factors are weak
+    w *= np.array([f.pair in TOUCH[plate] for f in facs])  # other plates' pairs: no effect
+    i, j = np.flatnonzero(w)[:2]
+    return (25.0 + (4.0 if plate == "rubber" else 0.0) + c @ w + 1.5 * c[:, i] * c[:, j]
+            - 1.0 * c[:, i] ** 2)
+
+
+def _coded(case, pairs):
+    return np.array([[(pairs[f.key] - f.middle) / f.half_range for f in _factors(case)]])
+
+
+def synthetic_repose(plate="steel", n_grains=600, seed=0, pairs=None, case="2f", fseed=0,
+                     **_):
+    """A registered virtual test: the known function of the parameters plus noise."""
+    y = true_response(case, fseed, plate, _coded(case, pairs))[0]
+    key = ",".join(f"{k}={v:.10g}" for k, v in sorted(pairs.items()))
+    rng = np.random.default_rng([int(seed), zlib.crc32(key.encode()), 7])
+    return {"angle_of_repose_deg": float(y + NOISE * rng.standard_normal()),
+            "n_grains": n_grains}
+
+
+def levels(case, fseed):
+    """The 'measured' value of each target: the function at a random interior point."""
+    d = len(CASES[case][0])
+    x = np.random.default_rng([fseed, 99]).uniform(-0.6, 0.6, d)
+    return {p: float(true_response(case, fseed, p, x)[0]) for p in CASES[case][1]}
+
+
+def synthetic_study(case, fseed, **bayes):
+    s = load_study()
+    plates = CASES[case][1]
+    lv = levels(case, fseed)
+    targets = tuple(BayesTarget(name=p, plate=p, response="angle_of_repose_deg", mean=lv[p],
+                                sd=0.25, n=10, tolerance=TOL) for p in plates)
+    cfg = dict(factors=tuple(CASES[case][0]), targets=targets, batch=2,
+               max_simulations=20 * len(plates), seed=100 * fseed + 1)
+    cfg.update(bayes)
+    return replace(s, virtual_test=replace(s.virtual_test, name="synthetic",
+                                           options={"case": case, "fseed": fseed}),
+                   bayes=BayesSettings(**cfg))
+
+
+@pytest.fixture(autouse=True)
+def _tests():
+    register_standin()
+    tasks.register("synthetic", synthetic_repose, version="synthetic-1")
+    yield
+
+
+def run(study, out, store=None, preset="quick"):
+    c = BayesCampaign(study, store or Store(":memory:"), SerialExecutor(), preset=preset,
+                      out_dir=out)
+    return json.loads(result_json(c.run()))
+
+
+# ----------------------------------------------------------------------------- the claim
+@pytest.mark.parametrize("case", list(CASES))
+def test_target_met_within_20_evaluations_on_9_of_10_seeds(case, tmp_path):
+    """Ten random problems per case. A seed succeeds when the route stops confirmed
+    (TOST within +/-1 deg on every target), the chosen point's *true* response is
+    within the tolerance of every measured value, and it used at most 20 evaluations
+    (parameter sets, each simulated on every target's plate: one target, 20 simulations;
+    two targets, 40). On 9 seeds of 10 or more the posterior covers the true ridge."""
+    plates = CASES[case][1]
+    rows = []
+    for fseed in range(10):
+        r = run(synthetic_study(case, fseed), out=tmp_path)
+        b = r["bayes"]
+        lv = levels(case, fseed)
+        x = np.array(b["chosen"]["coded"])
+        err = {p: float(true_response(case, fseed, p, x)[0] - lv[p]) for p in plates}
+        evaluations = b["simulations"]["total"] // len(plates)
+        ok = (b["stop"]["reason"] == "confirmed" and evaluations <= 20
+              and all(abs(e) < TOL for e in err.values()))
+        rows.append((fseed, ok, evaluations, b["simulations"]["total"], err,
+                     posterior_coverage(case, fseed, r)))
+    print(f"\n{case}: " + "; ".join(
+        f"seed {s}: {'ok' if ok else 'FAIL'} {n} evaluations ({m} simulations), posterior "
+        f"{'covers' if all(c['ok'] for c in [cov]) else 'MISSES'}"
+        for s, ok, n, m, _, cov in rows))
+    assert sum(row[1] for row in rows) >= 9, rows
+    assert all(row[3] <= 20 * len(plates) for row in rows)  # never over budget
+    assert sum(row[5]["ok"] for row in rows) >= 9, [row[5] for row in rows]
+
+
+def posterior_coverage(case, fseed, r) -> dict:
+    """Does the posterior cover the true ridge? Three checks, all required:
+
+    - span: along every factor, the central 98 % of the posterior spans at least half
+      of the range the true ridge spans (its 1st to 99th percentile);
+    - inside: at 85 % of the points of the true ridge or more, every surrogate (refitted
+      from the route's runs as the route fits it) predicts the measured value within
+      the tolerance plus 2 SD: the ridge lies inside the posterior's band;
+    - met: the posterior is about the ridge, not the prior: at least 40 % of its samples
+      truly meet every target, and 15 points more than of the prior's draws.
+    """
+    from demcal.analysis.bayes import BayesianCalibrator, space_filling
+
+    b = r["bayes"]
+    plates = CASES[case][1]
+    lv = levels(case, fseed)
+    facs = _factors(case)
+    post = np.array(b["posterior"]["samples"])
+    post_c = (post - [f.middle for f in facs]) / [f.half_range for f in facs]
+    pool = space_filling(40000, len(facs), "sobol", random_state=5)
+    dev = np.array([true_response(case, fseed, p, pool) - lv[p] for p in plates])
+    ridge = pool[np.all(np.abs(dev) < 0.1, axis=0)]
+    assert len(ridge) > 20
+    lo, hi = np.percentile(post_c, [1, 99], axis=0)
+    rlo, rhi = np.percentile(ridge, [1, 99], axis=0)
+    span = np.clip(np.minimum(hi, rhi) - np.maximum(lo, rlo), 0, None) / (rhi - rlo)
+    X = np.array([p["coded"] for p in b["points"]])
+    Y = np.array([[np.nan if v is None else v for v in p["responses"]] for p in b["points"]])
+    cal = BayesianCalibrator([lv[p] for p in plates], [TOL] * len(plates),
+                             [0.25 / np.sqrt(10)] * len(plates),
+                             random_state=b["settings"]["seed"]).fit(X, Y)
+    mu, sd = cal.predict(ridge)
+    inside = np.all(np.abs(mu - [lv[p] for p in plates]) <= TOL + 2 * sd, axis=1).mean()
+    met = np.all([np.abs(true_response(case, fseed, p, post_c) - lv[p]) < TOL
+                  for p in plates], axis=0).mean()
+    prior = np.all(np.abs(dev) < TOL, axis=0).mean()
+    out = {"span": float(span.min()), "inside": float(inside), "met": float(met),
+           "prior": float(prior)}
+    out["ok"] = bool(out["span"] >= 0.5 and inside >= 0.85 and met >= 0.4
+                     and met >= prior + 0.15)
+    return out
+
+
+# ----------------------------------------------------------------------------- settings
+def test_settings_round_trip_and_the_shipped_study_has_them():
+    import tomllib
+
+    from demcal.campaign.schema import dump_study
+
+    s = load_study()
+    assert s.bayes.factors == ("x1", "x2", "x3", "x4", "x5", "x6")
+    assert s.bayes.max_simulations == 20 and s.bayes.priors == "uniform"
+    two = replace(s, bayes=replace(s.bayes, max_simulations=40, targets=(
+        BayesTarget("steel", "steel", "angle_of_repose_deg", 28.3, 0.25, 10),
+        BayesTarget("rubber", "rubber", "angle_of_repose_deg", 30.0, 0.3, 10, tolerance=0.8))))
+    again = Study.from_dict(tomllib.loads(dump_study(two)))
+    assert again == two
+    r = resolve(two)
+    assert [t.name for t in r["targets"]] == ["steel", "rubber"]
+    assert r["tolerances"] == [1.0, 0.8]  # the equivalence margin, unless a target says
+    assert r["initial"] == 12 and r["replicates"] == 3
+    # without a [bayes] section: every factor, the [target] on the validation plates
+    r = resolve(replace(s, bayes=BayesSettings(max_simulations=21)))
+    assert len(r["factors"]) == 9 and [t.plate for t in r["targets"]] == ["steel"]
+    assert r["initial"] == 18
+    with pytest.raises(InputError, match="bayes.max_simulations"):
+        resolve(replace(s, bayes=None))  # 9 factors: the default budget is too small
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(factors=["x1", "x42"]), "bayes.factors[1]"),
+    (lambda b: b.update(factors=["x1", "x1"]), "bayes.factors"),
+    (lambda b: b.update(priors="flat"), "bayes.priors"),
+    (lambda b: b.update(design="grid"), "bayes.design"),
+    (lambda b: b.update(probability=1.0), "bayes.probability"),
+    (lambda b: b.update(max_simulations=0), "bayes.max_simulations"),
+    (lambda b: b.update(agreement="vibes"), "bayes.agreement"),
+    (lambda b: b.update(batch=-1), "bayes.batch"),
+    (lambda b: b.update(colour="red"), "bayes.colour"),
+    (lambda b: b.update(targets=[{"plate": "glass", "mean": 30, "sd": 1, "n": 5}]),
+     "bayes.targets[0].plate"),
+    (lambda b: b.update(targets=[{"plate": "rubber", "sd": 1, "n": 5}]),
+     "bayes.targets[0].mean"),
+    (lambda b: b.update(targets=[{"plate": "rubber", "mean": 30, "sd": 1, "n": 5,
+                                  "tolerance": 0}]), "bayes.targets[0].tolerance"),
+    (lambda b: b.update(targets=[{"plate": "rubber", "mean": 30, "sd": 1, "n": 5},
+                                 {"plate": "rubber", "mean": 31, "sd": 1, "n": 5}]),
+     "bayes.targets[1].name"),
+])
+def test_bad_bayes_field_is_named(mutate, field):
+    d = load_study().to_dict()
+    mutate(d["bayes"])
+    with pytest.raises(InputError) as e:
+        Study.from_dict(d)
+    assert e.value.field == field, str(e.value)
+
+
+# ----------------------------------------------------------------------------- route
+def test_two_factors_draw_the_ridge_and_batches_follow_the_workers(tmp_path):
+    r = run(synthetic_study("2f", 3, batch=0), out=tmp_path)
+    b = r["bayes"]
+    assert b["settings"]["batch"] == 1  # the serial executor has one worker
+    assert b["grid"] is not None and len(b["grid"]["mean"][0]) == 41
+    assert b["chosen"]["values"].keys() == {"wheat-steel.static_friction",
+                                            "wheat-wheat.rolling_friction"}
+
+
+def test_unreachable_target_is_said_with_the_evidence(tmp_path):
+    s = synthetic_study("2f", 0)
+    s = replace(s, bayes=replace(s.bayes, targets=(replace(s.bayes.targets[0], mean=45.0),)))
+    r = run(s, out=tmp_path)
+    b = r["bayes"]
+    assert b["stop"]["reason"] == "unreachable"
+    assert b["simulations"]["total"] <= 20
+    why = [d for d in r["decisions"] if d["stage"].startswith("bayes check")][-1]["why"]
+    assert "outside the range the factor ranges can reach" in why
+    v = r["validation"]["steel"]
+    assert "differs significantly" in v["verdict"] and not v["tost"]["equivalent"]
+    lo, hi = b["checks"][-1]["reachable"][0]
+    assert hi < 45.0
+
+
+def test_the_budget_holds_when_no_confirmation_can_agree(tmp_path):
+    # a tolerance far below the noise: TOST cannot show equivalence with 3 replicates
+    s = synthetic_study("2f", 1)
+    s = replace(s, bayes=replace(s.bayes, targets=(replace(s.bayes.targets[0],
+                                                           tolerance=0.05),)))
+    r = run(s, out=tmp_path)
+    b = r["bayes"]
+    assert b["stop"]["reason"] == "budget"
+    assert r["runs"]["total"] == b["simulations"]["total"] <= 20
+    assert len(b["confirmations"]) >= 2 and r["validation"]["steel"]["verdict"]
+    kinds = [p["kind"] for p in b["points"]]
+    # never two confirmations in a row: a batch runs after a failed one
+    conf = [i for i, k in enumerate(kinds) if k.startswith("confirmation")]
+    groups = {kinds[i] for i in conf}
+    assert len(groups) == len(b["confirmations"])
+    for k in range(2, len(b["confirmations"]) + 1):
+        first = kinds.index(f"confirmation {k}")
+        assert kinds[first - 1].startswith("batch")
+
+
+def test_bench_priors_pull_the_posterior_to_the_bench_values(tmp_path):
+    flat = run(synthetic_study("2f", 2), out=tmp_path)
+    bench = run(synthetic_study("2f", 2, priors="bench"), out=tmp_path)
+    notes = [f["prior"] for f in bench["bayes"]["factors"]]
+    assert all(n.startswith("normal(") for n in notes)
+    key = "wheat-steel.static_friction"
+    sf = flat["bayes"]["posterior"]["summary"][key]
+    sb = bench["bayes"]["posterior"]["summary"][key]
+    assert sb["sd"] < sf["sd"]
+    assert abs(sb["mean"] - 0.494) <= abs(sf["mean"] - 0.494) + 1e-9
+
+
+# ----------------------------------------------------------------------------- resume
+HELPER = Path(__file__).with_name("test_campaign_standin.py")
+
+
+def _cli(study, out, **kw):
+    cmd = [sys.executable, str(HELPER), str(study), "--method", "bayes", "--preset", "quick",
+           "--out", str(out), "--workers", "2", "--json"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            **kw)
+
+
+def _done(db: Path) -> dict[str, float]:
+    if not db.exists():
+        return {}
+    con = sqlite3.connect(db, timeout=10)
+    try:
+        return dict(con.execute(
+            "SELECT input_hash, finished_at FROM runs WHERE status = 'done'").fetchall())
+    except sqlite3.OperationalError:
+        return {}
+    finally:
+        con.close()
+
+
