@@ -12,20 +12,25 @@ interior point), so the ten seeds are ten problems, each with a known ridge
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sqlite3
 import subprocess
 import sys
+import time
 import zlib
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_campaign_standin import register_standin
+from test_campaign_standin import register_standin, standin_toml
 
 from demcal.campaign import tasks
 from demcal.campaign.bayes import BayesCampaign, BayesSettings, BayesTarget, resolve
 from demcal.campaign.executors import SerialExecutor
+from demcal.campaign.exports import summary, write_exports
+from demcal.campaign.report import write_report
 from demcal.campaign.schema import Study, load_study
 from demcal.campaign.store import Store
 from demcal.campaign.workflow import result_json
@@ -240,14 +245,97 @@ def test_bad_bayes_field_is_named(mutate, field):
     assert e.value.field == field, str(e.value)
 
 
+def test_a_budget_without_room_for_a_confirmation_is_refused_before_any_run(tmp_path):
+    s = load_study()
+    s = replace(s, bayes=replace(s.bayes, max_simulations=14))  # 12 start + 3 confirmation
+    with pytest.raises(InputError) as e:
+        resolve(s)
+    assert e.value.field == "bayes.max_simulations" and "at least 15" in str(e.value)
+    from demcal.cli.main import main
+
+    study = standin_toml(tmp_path, edit=lambda t: t.replace("max_simulations = 20",
+                                                            "max_simulations = 14"))
+    assert main(["calibrate", str(study), "--method", "bayes", "--out",
+                 str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o" / "campaign.sqlite").exists()
+
+
 # ----------------------------------------------------------------------------- route
+def test_standin_end_to_end_same_json_shape_report_and_exports(tmp_path, capsys):
+    from demcal.cli.main import main
+
+    study = standin_toml(tmp_path)
+    out = tmp_path / "bayes"
+    assert main(["calibrate", str(study), "--method", "bayes", "--preset", "quick",
+                 "--workers", "0", "--out", str(out), "--json", "--quiet"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert {"parameters", "table", "validation", "runs"} <= set(j)   # the PB route's shape
+    assert j["method"] == "bayes" and j["bayes"]["stop"]["reason"] == "confirmed"
+    assert j["runs"]["total"] == j["bayes"]["simulations"]["total"] <= 20
+    v = j["validation"]["steel"]
+    assert v["tost"]["equivalent"] and abs(np.mean(v["sample"]) - 28.3) < 1.0
+    src = {row["pair"]: row["static_friction_source"] for row in j["table"]}
+    assert src["wheat-steel"] == "bayesian calibration"
+    assert src["wheat-rubber"].startswith("factor middle level")
+    res = json.loads((out / "result.json").read_text())
+    post = res["bayes"]["posterior"]
+    assert len(post["samples"]) == 1000 and len(post["keys"]) == 6
+    rows = (out / "posterior.csv").read_text().splitlines()
+    assert len(rows) == 1001 and rows[0].startswith("wheat-steel.restitution,")
+    assert (out / "calibrated.csv").exists() and (out / "liggghts_property_global.txt").exists()
+    h = (out / "report.html").read_text()
+    for alt in ("bayes_runs", "bayes_corner", "validation_steel", "pile"):
+        assert f'alt="{alt}"' in h
+    assert "Sequential Bayesian calibration" in h and "Screening" not in h
+    md = (out / "report.md").read_text()
+    assert "QUICK PRESET" in md and "## Decisions" in md and "bayes check 1" in md
+
+
+def test_routes_share_the_store_and_each_report_compares_them(tmp_path, capsys):
+    from demcal.cli.main import main
+
+    study, store = standin_toml(tmp_path), tmp_path / "shared.sqlite"
+    args = [str(study), "--preset", "quick", "--workers", "0", "--store", str(store),
+            "--json", "--quiet"]
+    assert main(["calibrate", *args, "--out", str(tmp_path / "pb")]) == 0
+    pb = json.loads(capsys.readouterr().out)
+    assert pb["method"] == "pb"
+    assert main(["calibrate", *args, "--method", "bayes", "--out", str(tmp_path / "b")]) == 0
+    b1 = json.loads(capsys.readouterr().out)
+    h = (tmp_path / "b" / "report.html").read_text()
+    assert "Routes compared" in h and "Plackett-Burman route" in h
+    assert f"<td>{pb['runs']['total']}</td>" in h and f"<td>{b1['runs']['total']}</td>" in h
+    # the same inputs are the same runs: a rerun of either route computes nothing
+    assert main(["calibrate", *args, "--method", "bayes", "--out", str(tmp_path / "b")]) == 0
+    b2 = json.loads(capsys.readouterr().out)
+    assert b2["runs"]["computed"] == 0 and b2["runs"]["reused"] == b1["runs"]["total"]
+    assert b2["parameters"] == b1["parameters"] and b2["validation"] == b1["validation"]
+    # and the PB report, rewritten, now compares too
+    assert main(["calibrate", *args, "--out", str(tmp_path / "pb")]) == 0
+    capsys.readouterr()
+    assert "Routes compared" in (tmp_path / "pb" / "report.html").read_text()
+
+
+def test_plan_lists_the_budget(capsys):
+    from demcal.cli.main import main
+
+    assert main(["calibrate", "--plan", "--method", "bayes", "--preset", "quick",
+                 "--workers", "2", "--json"]) == 0
+    pl = json.loads(capsys.readouterr().out)
+    assert pl["total"] == 20 and sum(r["runs"] for r in pl["stages"][:2]) == 17
+
+
 def test_two_factors_draw_the_ridge_and_batches_follow_the_workers(tmp_path):
     r = run(synthetic_study("2f", 3, batch=0), out=tmp_path)
     b = r["bayes"]
     assert b["settings"]["batch"] == 1  # the serial executor has one worker
     assert b["grid"] is not None and len(b["grid"]["mean"][0]) == 41
-    assert b["chosen"]["values"].keys() == {"wheat-steel.static_friction",
-                                            "wheat-wheat.rolling_friction"}
+    rep = write_report(r, tmp_path / "rep")
+    h = rep["html"].read_text()
+    assert 'alt="bayes_ridge"' in h and 'alt="bayes_corner"' in h
+    write_exports(r, tmp_path / "rep")
+    assert summary(r)["bayes"]["chosen"]["values"].keys() == {"wheat-steel.static_friction",
+                                                              "wheat-wheat.rolling_friction"}
 
 
 def test_unreachable_target_is_said_with_the_evidence(tmp_path):
@@ -321,3 +409,30 @@ def _done(db: Path) -> dict[str, float]:
         con.close()
 
 
+def test_sigkill_then_resume_continues_where_it_stopped(tmp_path):
+    study = standin_toml(tmp_path, delay=0.3)
+    out = tmp_path / "killed"
+    db = out / "campaign.sqlite"
+    p = _cli(study, out, start_new_session=True)
+    t0 = time.time()
+    while len(_done(db)) < 8 and time.time() - t0 < 120:
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)  # the route and its workers, mid-way
+    p.wait()
+    before = _done(db)
+    assert 8 <= len(before) < 15
+    p2 = _cli(study, out)
+    so, se = p2.communicate(timeout=300)
+    assert p2.returncode == 0, se
+    res = json.loads(so)
+    after = _done(db)
+    assert all(after[h] == t for h, t in before.items())  # nothing finished is recomputed
+    assert res["runs"]["reused"] >= len(before)
+    assert res["runs"]["total"] <= 20
+    p3 = _cli(study, tmp_path / "clean")
+    so3, se3 = p3.communicate(timeout=300)
+    assert p3.returncode == 0, se3
+    clean = json.loads(so3)
+    assert clean["parameters"] == res["parameters"]
+    assert clean["validation"] == res["validation"]
+    assert clean["runs"]["total"] == res["runs"]["total"]

@@ -67,8 +67,9 @@ def summary(result: dict) -> dict:
                                       "one_sample", "welch", "tost", "tost_welch", "verdict")}
         for plate, v in (result.get("validation") or {}).items()
     }
-    return {
+    out = {
         "study": result["study"]["name"],
+        "method": result.get("method", "pb"),
         "preset": result["preset"]["name"],
         "preset_label": result["preset"].get("label", ""),
         "parameters": {
@@ -79,6 +80,12 @@ def summary(result: dict) -> dict:
         "runs": result["runs"],
         "wall_s": result.get("wall_s"),
     }
+    if result.get("bayes"):  # the Bayesian route: its chosen point, stop and posterior
+        b = result["bayes"]
+        out["bayes"] = {"chosen": b["chosen"], "stop": b["stop"],
+                        "simulations": b["simulations"],
+                        "posterior": {k: b["posterior"][k] for k in ("ess", "pool", "summary")}}
+    return out
 
 
 def write_edem(result: dict, out: Path) -> list[Path]:

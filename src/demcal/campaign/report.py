@@ -153,7 +153,8 @@ def fig_contours(result, bbd, inv, path):
 
 def fig_validation(result, plate, v, path):
     plt = _plt()
-    tgt = result["study"]["target"]
+    tgt = {**result["study"]["target"],  # the measurement this plate's sample is tested on
+           **{k: v[f"ref_{k}"] for k in ("mean", "sd", "n") if v.get(f"ref_{k}") is not None}}
     fig, ax = plt.subplots(figsize=(5, 3.4))
     s = v["sample"]
     ax.axhspan(tgt["mean"] - tgt["sd"], tgt["mean"] + tgt["sd"], color="tab:green", alpha=0.25,
@@ -217,6 +218,8 @@ def build_sections(result, figdir: Path):
                          f"options {st['virtual_test'].get('options') or {}})"],
         ["target", f"{tgt['response']} = {tgt['mean']:g} +/- {tgt['sd']:g} (n = {tgt['n']})"],
         ["preset", pre["name"]],
+        ["route", {"bayes": "sequential Bayesian (--method bayes)"}.get(
+            result.get("method"), "Plackett-Burman, steepest ascent, Box-Behnken (--method pb)")],
         ["replicates per design point", st["replicates"]],
         ["significance level", st["alpha"]],
         ["engine", result["engine_version"]],
@@ -236,8 +239,13 @@ def build_sections(result, figdir: Path):
     S.append(("table", (["stage", "decision", "why"], [
         [d["stage"], d["what"], d["why"]] for d in result["decisions"]
     ])))
-    S.append(("h2", "Screening (Plackett-Burman)"))
-    for group, scr in result["screening"].items():
+    if result.get("method") == "bayes":
+        from .bayes_report import bayes_sections
+
+        S += bayes_sections(result)
+    if result.get("screening"):
+        S.append(("h2", "Screening (Plackett-Burman)"))
+    for group, scr in (result.get("screening") or {}).items():
         S.append(("h3", f"{group} group (plate: {scr['plate']})"))
         a = scr["anova"]
         S.append(("table", (["factor", "effect", "coef", "sum_sq", "F", "p", "carried on"], [
@@ -248,8 +256,9 @@ def build_sections(result, figdir: Path):
         S.append(("p", f"R2 = {_g(a['r2'], '.3f')}, model p = {_g(a['p'], '.3g')}, error df "
                        f"= {a['resid']['df']}; selection: {scr['selection']}."))
         S.append(("fig", (f"pareto_{group}", fig_pareto, (result, group, scr))))
-    S.append(("h2", "Steepest ascent"))
-    for group, p in result["steepest_ascent"].items():
+    if result.get("steepest_ascent"):
+        S.append(("h2", "Steepest ascent"))
+    for group, p in (result.get("steepest_ascent") or {}).items():
         S.append(("h3", f"{group} group"))
         if not p.get("steps"):
             S.append(("p", "No path was walked (see the decisions)."))
@@ -323,6 +332,10 @@ def build_sections(result, figdir: Path):
             S.append(("img", ("pile", Path(pics[0]))))
         else:
             S.append(("p", "The virtual test provided no picture of the pile."))
+    if result.get("routes"):
+        from .routes import route_sections
+
+        S += route_sections(result)
     return S
 
 

@@ -1,9 +1,13 @@
 """``demcal calibrate``: run a calibration campaign from a study file.
 
-    demcal calibrate [STUDY.toml] [--store FILE.sqlite] [--workers N]
+    demcal calibrate [STUDY.toml] [--method pb|bayes] [--store FILE.sqlite] [--workers N]
                      [--scheduler ADDR|local] [--preset quick|faithful] [--out DIR] [--json]
 
-Without STUDY the shipped wheat 2025 study runs. The study is validated before any
+Without STUDY the shipped wheat 2025 study runs. ``--method pb`` (the default) is the
+study's Plackett-Burman route; ``--method bayes`` the sequential Bayesian one
+(:mod:`demcal.campaign.bayes`), on the same store: without ``--out`` it writes to
+``demcal-out/STUDY-PRESET/bayes`` and keeps its runs in the PB route's default store,
+so that the two share runs and each report compares them. The study is validated before any
 simulation. Every simulation is kept in the SQLite store as it finishes; running the
 same command again resumes (finished runs are reused, failed and interrupted ones are
 computed again). Progress goes to stderr; ``--json`` prints the final parameter table
@@ -26,7 +30,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("study", nargs="?", help="study file (TOML); default: the shipped "
                    "wheat 2025 study")
-    p.add_argument("--store", help="SQLite store (default: OUT/campaign.sqlite)")
+    p.add_argument("--method", choices=("pb", "bayes"), default="pb",
+                   help="pb: Plackett-Burman, steepest ascent, Box-Behnken (the study's "
+                   "route, default); bayes: sequential Bayesian calibration in at most "
+                   "[bayes] max_simulations runs")
+    p.add_argument("--store", help="SQLite store (default: OUT/campaign.sqlite; --method "
+                   "bayes without --out: the PB route's default store)")
     p.add_argument("--workers", type=int, default=None,
                    help="simultaneous simulations (default: number of cores; 0 = serial, "
                    "in this process)")
@@ -51,8 +60,13 @@ def _plan(study, args) -> int:
     from demcal.campaign.executors import default_workers
     from demcal.campaign.workflow import plan
 
-    pl = plan(study, args.preset)
     workers = args.workers or default_workers()
+    if args.method == "bayes":
+        from demcal.campaign.bayes import plan
+
+        pl = plan(study, args.preset, workers)
+    else:
+        pl = plan(study, args.preset)
     per = args.per_run
     if per is None and args.store and Path(args.store).exists():
         from demcal.campaign.store import Store
@@ -91,15 +105,22 @@ def main(argv: list[str]) -> int:
     from demcal.campaign.tasks import get_test
 
     get_test(run_study.virtual_test.name)
-    out = Path(args.out or f"demcal-out/{study.name}-{preset.name}")
+    base = Path(args.out or f"demcal-out/{study.name}-{preset.name}")
+    out = base / "bayes" if args.method == "bayes" and not args.out else base
     out.mkdir(parents=True, exist_ok=True)
-    store_path = Path(args.store) if args.store else out / "campaign.sqlite"
+    store_path = Path(args.store) if args.store else base / "campaign.sqlite"
 
     from demcal.campaign.executors import make_executor
     from demcal.campaign.exports import summary, write_exports
     from demcal.campaign.report import write_report
     from demcal.campaign.store import Store
     from demcal.campaign.workflow import Campaign, CampaignIncomplete, result_json
+
+    if args.method == "bayes":
+        from demcal.campaign.bayes import BayesCampaign as Campaign
+        from demcal.campaign.bayes import resolve
+
+        resolve(run_study)  # its settings are checked before anything runs
 
     store = Store(store_path)
     stream = None if args.quiet else sys.stderr
@@ -124,11 +145,17 @@ def main(argv: list[str]) -> int:
                              None if result is None else summary(json.loads(result_json(result))))
         if status != "interrupted":
             executor.shutdown(cancel=status != "done")
-    text = result_json(result)
-    (out / "result.json").write_text(text)
-    result = json.loads(text)  # plain JSON from here on: report and exports read only that
+    result = json.loads(result_json(result))  # plain JSON: report and exports read only that
+    from demcal.campaign.routes import compare_routes
+
+    result["routes"] = compare_routes(store, study.name, preset.name, summary(result))
+    (out / "result.json").write_text(json.dumps(result, indent=1))
     report = write_report(result, out)
     exports = write_exports(result, out)
+    if args.method == "bayes":
+        from demcal.campaign.bayes import posterior_csv
+
+        exports["posterior_csv"] = posterior_csv(result, out / "posterior.csv")
     store.close()
     r = result["runs"]
     print(f"demcal calibrate: {r['total']} simulations ({r['computed']} computed, "
