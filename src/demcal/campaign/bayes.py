@@ -16,7 +16,7 @@ store, run keys, report and exports:
    :func:`demcal.analysis.compare_to_measurement`. The route stops when they agree
    (``agreement = "tost"``: equivalence within the tolerance is shown; ``"mean"``: the
    confirmation mean is within the tolerance). A failed confirmation is data: its runs
-   (replicates) enter the surrogates, and the search goes on.
+   (replicates) enter the surrogates, and a batch runs before the next confirmation.
 4. **Batches** of ``batch`` points (default: as many as there are workers) maximise the
    expected feasibility aimed at the measured values (kriging believer for the batch).
 5. **Budget**: at most ``max_simulations`` simulations in all, confirmation runs
@@ -260,8 +260,7 @@ def plan(study, preset=None, workers=1) -> dict:
 class BayesCampaign(Campaign):
     """One invocation of the Bayesian route (same constructor as :class:`Campaign`)."""
 
-    method = "bayes"
-    LABEL = "bayesian calibration"
+    LABEL = "bayesian calibration"  # the final table's source of the calibrated values
 
     def _round(self, coded: np.ndarray) -> np.ndarray:
         # 1e-4 of a half range is far below any physical meaning, and keeps the run
