@@ -681,6 +681,7 @@ class Study:
     replicate_rule: dict | None = None
     presets: dict[str, Preset] = field(default_factory=dict)
     preset: str = "faithful"
+    bayes: Any = None  # demcal.campaign.bayes.BayesSettings ([bayes]); None: its defaults
 
     # ----------------------------------------------------------------- queries
     def factor(self, fid: str) -> Factor:
@@ -723,13 +724,14 @@ class Study:
             "stages": self.stages.to_dict(),
             "seeds": self.seeds.to_dict(),
             "presets": {k: p.to_dict() for k, p in self.presets.items()},
+            **({"bayes": self.bayes.to_dict()} if self.bayes is not None else {}),
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> Study:
         """Validate a parsed study file; raise InputError naming the first bad field."""
         _take(d, "", {"study", "materials", "grain", "bench", "virtual_test", "target",
-                      "design", "factors", "stages", "seeds", "presets"})
+                      "design", "factors", "stages", "seeds", "presets", "bayes"})
         head = d.get("study", {})
         _take(head, "study", {"name", "title", "particle", "preset"})
         mats_d = _req(d, "materials", "")
@@ -801,6 +803,12 @@ class Study:
                 if k in design:
                     raise InputError(f"design.{k}", 'only with replicates = "auto"')
             replicates = _int(design, "replicates", "design", 3, lo=1)
+        target = Target.from_dict(d["target"])
+        bayes = None
+        if "bayes" in d:  # the Bayesian route's settings (demcal calibrate --method bayes)
+            from demcal.campaign.bayes import BayesSettings
+
+            bayes = BayesSettings.from_dict(d["bayes"], ids, set(materials), target.response)
         return cls(
             name=_str(head, "name", "study", "study"),
             title=_str(head, "title", "study", "calibration study"),
@@ -809,7 +817,7 @@ class Study:
             grain=Grain.from_dict(_req(d, "grain", "")),
             bench=bench,
             virtual_test=VirtualTestSpec.from_dict(d.get("virtual_test", {})),
-            target=Target.from_dict(d["target"]),
+            target=target,
             factors=factors,
             stages=stages,
             replicates=replicates,
@@ -820,6 +828,7 @@ class Study:
             seeds=Seeds.from_dict(d.get("seeds", {})),
             presets=presets,
             preset=preset,
+            bayes=bayes,
         )
 
     def with_changes(self, **kw) -> Study:
