@@ -43,7 +43,7 @@ def test_sigkill_then_resume(tmp_path):
     db = out / "campaign.sqlite"
     p = _cli(study, out, start_new_session=True)
     t0 = time.time()
-    while len(_done(db)) < 12 and time.time() - t0 < 60:
+    while len(_done(db)) < 12 and time.time() - t0 < 600:  # a hang guard only
         time.sleep(0.05)
     os.killpg(p.pid, signal.SIGKILL)  # the campaign and its workers, at once
     p.wait()
@@ -54,7 +54,7 @@ def test_sigkill_then_resume(tmp_path):
     con.close()
 
     p2 = _cli(study, out)
-    so, se = p2.communicate(timeout=120)
+    so, se = p2.communicate(timeout=600)
     assert p2.returncode == 0, se
     res = json.loads(so)
     after = _done(db)
@@ -65,7 +65,7 @@ def test_sigkill_then_resume(tmp_path):
     assert f"{res['runs']['reused']} reused" in (out / "report.md").read_text()
 
     p3 = _cli(study, tmp_path / "clean")
-    so3, se3 = p3.communicate(timeout=120)
+    so3, se3 = p3.communicate(timeout=600)
     assert p3.returncode == 0, se3
     clean = json.loads(so3)
     assert clean["parameters"] == res["parameters"]

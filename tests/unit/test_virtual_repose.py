@@ -48,12 +48,46 @@ def test_small_pile_forms_and_is_measured(small_pile):
     assert st["sphere_pos"].shape == (840, 3)
 
 
-def test_same_seed_same_pile():
-    a = run_repose("rubber", n_grains=30, seed=3, **dict(FAST, settle="time", t_end=0.15))
-    b = run_repose("rubber", n_grains=30, seed=3, **dict(FAST, settle="time", t_end=0.15))
-    assert a.angle_of_repose_deg == b.angle_of_repose_deg or (
-        np.isnan(a.angle_of_repose_deg) and np.isnan(b.angle_of_repose_deg))
-    assert a.simulated_s == b.simulated_s
+def _funnel_state(seed, threads, t_end=0.15, n_grains=30):
+    """The funnel test's model run as run_repose runs it (0.02 s chunks); the final state."""
+    from demcal.dem import Simulation
+
+    model, _, _ = build_repose_model("rubber", n_grains, seed=seed, shear_modulus=1e6,
+                                     geometry=SMALL)
+    sim = Simulation(model, threads=threads)
+    while sim.t < t_end - 0.5 * sim.dt:
+        sim.run(min(t_end, sim.t + 0.02))
+    st = sim.state
+    return {k: np.array(getattr(st, k)) for k in
+            ("body_id", "body_pos", "body_vel", "body_quat", "sphere_pos")}
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_same_seed_and_threads_same_final_positions(threads):
+    import numba
+
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip(f"Numba has {numba.config.NUMBA_NUM_THREADS} thread(s)")
+    a = _funnel_state(3, threads)
+    b = _funnel_state(3, threads)
+    # a real state: every grain inserted, finite, moved from where the factory put it
+    assert a["body_pos"].shape == (30, 3) and np.all(np.isfinite(a["sphere_pos"]))
+    assert a["body_vel"][:, 2].mean() < 0.0  # falling, some already in the funnel
+    assert np.any(a["body_pos"][:, 2] < SMALL.top_height)
+    for k in a:  # bit for bit, not within a tolerance
+        assert np.array_equal(a[k], b[k]), k
+    c = _funnel_state(4, threads)
+    assert not np.array_equal(a["sphere_pos"], c["sphere_pos"])  # the seed matters
+
+
+def test_same_seed_same_result():
+    kw = dict(FAST, settle="time", t_end=0.15)
+    a = run_repose("rubber", n_grains=30, seed=3, **kw).to_dict()
+    b = run_repose("rubber", n_grains=30, seed=3, **kw).to_dict()
+    a.pop("wall_s"), b.pop("wall_s")
+    # NaN angles (grains still in flight) compare equal as text, with every other field
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    assert a["n_grains"] == 30 and a["simulated_s"] == pytest.approx(0.15, abs=a["dt_s"])
 
 
 def test_the_model_follows_the_arguments():
