@@ -7,6 +7,7 @@ import os
 from dataclasses import replace
 
 import pytest
+from _procs import kill_all, wait_gone
 from test_campaign_standin import register_standin, standin_repose
 
 from demcal.campaign.executors import DaskExecutor, LocalExecutor, SerialExecutor
@@ -93,3 +94,95 @@ def test_dask_worker_processes_get_one_thread_and_the_caller_is_untouched():
     finally:
         ex.shutdown()
     assert os.environ.get("NUMBA_NUM_THREADS") == before
+
+
+# --------------------------------------------------------------------------- faults
+def _sleep_then(x, s=0.3):
+    import time
+
+    time.sleep(s)
+    return x
+
+
+def _die():
+    import signal
+
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_killed_worker_fails_only_its_own_task_and_is_replaced():
+    from demcal.campaign.executors import WorkerLost
+
+    ex = LocalExecutor(workers=2)
+    try:
+        fs = [ex.submit(_sleep_then, 1), ex.submit(_die), ex.submit(_sleep_then, 2),
+              ex.submit(_sleep_then, 3)]
+        assert fs[0].result(timeout=60) == 1
+        with pytest.raises(WorkerLost, match=r"worker process \d+ died \(killed by SIGKILL\)"):
+            fs[1].result(timeout=60)
+        assert [f.result(timeout=60) for f in fs[2:]] == [2, 3]
+        assert ex.n_lost == 1 and len(ex.worker_pids()) == 2  # the pool is whole again
+        assert ex.submit(_sleep_then, 4, 0.0).result(timeout=60) == 4
+    finally:
+        ex.shutdown()
+
+
+def test_shutdown_with_cancel_stops_running_tasks_at_once():
+    import time
+
+    ex = LocalExecutor(workers=1)
+    f = ex.submit(_sleep_then, 1, 60.0)
+    queued = ex.submit(_sleep_then, 2, 0.0)
+    while not f.running():
+        time.sleep(0.01)
+    pids = ex.worker_pids()
+    t0 = time.monotonic()
+    ex.shutdown(cancel=True)
+    assert time.monotonic() - t0 < 30.0  # a hang guard: the 60 s task was not waited for
+    assert queued.cancelled()
+    with pytest.raises(Exception, match="shut down"):
+        f.result(timeout=1)
+    assert wait_gone(pids, 10.0) == []
+
+
+_ORPHAN_SCRIPT = """
+import sys, time
+from demcal.campaign.executors import LocalExecutor
+
+def hold_the_gil():  # a C loop that never lets a Python watchdog thread run
+    return sum(range(10 ** 12))
+
+def nap():
+    time.sleep(600)
+
+if __name__ == "__main__":
+    ex = LocalExecutor(workers=2)
+    fs = [ex.submit(hold_the_gil), ex.submit(nap)]
+    while not all(f.running() for f in fs):
+        time.sleep(0.01)
+    time.sleep(0.5)  # both tasks have reached their worker
+    print(" ".join(map(str, ex.worker_pids())), flush=True)
+    time.sleep(600)
+"""
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
+def test_workers_die_with_a_sigkilled_parent_even_in_compiled_code(tmp_path):
+    """SIGKILL leaves no handler to run in the parent: the workers must end by themselves,
+    the one stuck in C code (GIL held, as in a Numba kernel) included."""
+    import signal
+    import subprocess
+    import sys
+
+    script = tmp_path / "orphans.py"
+    script.write_text(_ORPHAN_SCRIPT)
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    pids = []
+    try:
+        pids = [int(x) for x in p.stdout.readline().split()]
+        assert len(pids) == 2
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+        assert wait_gone(pids, 10.0) == []
+    finally:
+        kill_all(pids + [p.pid])

@@ -11,14 +11,31 @@
   ``"local"`` for a :class:`distributed.LocalCluster` of single-threaded workers.
 
 Results depend only on the task's inputs (seeds included), never on the backend.
+
+Worker processes never outlive the process that started them, however it ends: on
+Linux each worker asks the kernel for SIGKILL when its parent dies
+(``prctl(PR_SET_PDEATHSIG)``), and everywhere a watchdog thread in the worker exits
+once its parent process is gone. A worker that dies (killed, out of memory) fails only
+the task it held, with :class:`WorkerLost`; the pool starts a new worker and goes on.
 """
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
+import multiprocessing
+import multiprocessing.connection
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from typing import Any
+
+
+class WorkerLost(RuntimeError):
+    """The worker process that held a task died before returning its result."""
 
 
 def default_workers() -> int:
@@ -28,11 +45,78 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _init_worker() -> None:
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def set_parent_death_signal(sig: int = signal.SIGKILL) -> bool:
+    """Ask Linux to send ``sig`` to this process when its parent dies (True if set).
+
+    The kernel delivers it even to a process busy in compiled code that holds the GIL,
+    which a Python-level watchdog cannot interrupt. Linux sends it when the *thread*
+    that created this process ends: :class:`LocalExecutor` starts its workers from its
+    dispatcher thread, which lives as long as the pool.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
+        return False
+
+
+def watch_parent(ppid: int, every: float = 1.0) -> threading.Thread:
+    """A daemon thread that ends this process (exit status 1) once ``ppid`` is no longer
+    its parent: the fallback where there is no parent-death signal (macOS)."""
+
+    def loop():
+        while True:
+            time.sleep(every)
+            if os.getppid() != ppid:
+                os._exit(1)
+
+    t = threading.Thread(target=loop, daemon=True, name="demcal-parent-watchdog")
+    t.start()
+    return t
+
+
+def _init_worker(expected_parent: int | None = None) -> None:
     # before any numba import in this process: one thread per simulation
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MPLBACKEND", "Agg")
+    set_parent_death_signal()
+    ppid = os.getppid()
+    if expected_parent is not None and ppid != expected_parent:
+        os._exit(1)  # the parent died before the death signal was set
+    watch_parent(ppid)
+    # Ctrl-C reaches the whole process group: the campaign decides, and stops the workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_main(conn, expected_parent: int | None) -> None:
+    """A worker process: run the tasks that come down ``conn``, one at a time."""
+    _init_worker(expected_parent)
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        tid, fn, args, kwargs = msg
+        try:
+            reply = (tid, True, fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller via the future
+            reply = (tid, False, exc)
+        try:
+            conn.send(reply)
+        except Exception as exc:  # an unpicklable result or exception: say so, as text
+            conn.send((tid, False, RuntimeError(
+                f"the task's {'result' if reply[1] else 'exception'} cannot be sent back: "
+                f"{type(exc).__name__}: {exc}; it was {reply[2]!r:.300}")))
 
 
 class SerialExecutor:
@@ -56,23 +140,172 @@ class SerialExecutor:
         pass
 
 
+class _Slot:
+    """One worker process of a :class:`LocalExecutor` and the task it holds."""
+
+    def __init__(self, process, conn):
+        self.process = process
+        self.conn = conn
+        self.task: tuple | None = None  # (future, fn, args, kwargs)
+
+
 class LocalExecutor:
-    """A :class:`concurrent.futures.ProcessPoolExecutor`, ``workers`` processes (default: cores)."""
+    """A pool of ``workers`` processes (default: cores), one task per process at a time.
+
+    Not :class:`concurrent.futures.ProcessPoolExecutor`: when one of its workers dies the
+    whole pool breaks and every task in flight fails. Here a dead worker fails only its
+    own task (:class:`WorkerLost`, with the exit status or signal) and is replaced, so
+    the campaign can retry that run and keep the others. Workers end with this process
+    (see :func:`set_parent_death_signal`) and ignore SIGINT (the caller stops them).
+    ``mp_context``: a :mod:`multiprocessing` context (default: the platform's).
+    """
 
     name = "local"
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, mp_context=None):
         self.workers = int(workers or default_workers())
-        self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, initializer=_init_worker)
+        self._ctx = mp_context or multiprocessing.get_context()
+        self._queue: collections.deque = collections.deque()
+        self._lock = threading.Lock()
+        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
+        self._slots: list[_Slot] = []
+        self._closing = False
+        self._cancel = False
+        self.n_lost = 0  # workers that died holding a task
+        self._thread = threading.Thread(target=self._dispatch, daemon=True,
+                                        name="demcal-local-executor")
+        self._thread.start()
 
+    # ------------------------------------------------------------------ contract
     def submit(self, fn, *args, **kwargs) -> cf.Future:
-        return self._pool.submit(fn, *args, **kwargs)
+        f: cf.Future = cf.Future()
+        with self._lock:
+            if self._closing:
+                raise RuntimeError("cannot submit to a LocalExecutor after shutdown")
+            self._queue.append((f, fn, args, kwargs))
+        self._wake()
+        return f
 
     def as_completed(self, futures: Iterable[Any], timeout: float | None = None) -> Iterator:
         return cf.as_completed(list(futures), timeout=timeout)
 
     def shutdown(self, cancel: bool = False) -> None:
-        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        """Wait for every task (``cancel=False``), or drop the queued ones and stop the
+        running ones at once (``cancel=True``); then end the worker processes."""
+        with self._lock:
+            self._closing = True
+            self._cancel = self._cancel or cancel
+        self._wake()
+        self._thread.join()
+
+    def worker_pids(self) -> list[int]:
+        return [s.process.pid for s in self._slots if s.process.pid is not None]
+
+    # ------------------------------------------------------------------ dispatcher
+    def _wake(self) -> None:
+        try:
+            self._wake_w.send_bytes(b"!")
+        except OSError:  # pragma: no cover - the dispatcher has gone
+            pass
+
+    def _spawn(self) -> _Slot:
+        here, there = self._ctx.Pipe(duplex=True)
+        expected = os.getpid() if self._ctx.get_start_method() == "fork" else None
+        p = self._ctx.Process(target=_worker_main, args=(there, expected), daemon=True,
+                              name="demcal-worker")
+        p.start()
+        there.close()
+        return _Slot(p, here)
+
+    def _dispatch(self) -> None:
+        # every worker is started from this thread: their parent-death signal fires when
+        # it ends, which is when the pool ends
+        try:
+            self._slots = [self._spawn() for _ in range(self.workers)]
+            while self._step():
+                pass
+        finally:
+            self._stop_workers()
+
+    def _step(self) -> bool:
+        with self._lock:
+            if self._cancel:
+                while self._queue:
+                    self._queue.popleft()[0].cancel()
+            busy = any(s.task is not None for s in self._slots)
+            if self._closing and not self._queue and (not busy or self._cancel):
+                return False
+            for s in self._slots:
+                if s.task is None and self._queue and not self._cancel:
+                    task = self._queue.popleft()
+                    if not task[0].set_running_or_notify_cancel():
+                        continue
+                    try:
+                        s.conn.send((id(task[0]), task[1], task[2], task[3]))
+                    except Exception as exc:  # e.g. an unpicklable argument
+                        task[0].set_exception(exc)
+                        continue
+                    s.task = task
+        objs = [self._wake_r] + [s.conn for s in self._slots] + \
+            [s.process.sentinel for s in self._slots]
+        ready = set(multiprocessing.connection.wait(objs, timeout=1.0))
+        if self._wake_r in ready:
+            while self._wake_r.poll():
+                self._wake_r.recv_bytes()
+        for i, s in enumerate(self._slots):
+            if (s.conn in ready or s.process.sentinel in ready) and not self._receive(s):
+                self._slots[i] = self._replace(s)
+        self._slots = [s for s in self._slots if s is not None]
+        return True
+
+    def _receive(self, s: _Slot) -> bool:
+        """Read what the worker sent; False if the worker has died."""
+        try:
+            while s.conn.poll():
+                _, ok, value = s.conn.recv()
+                f = s.task[0] if s.task is not None else None
+                s.task = None
+                if f is not None:
+                    f.set_result(value) if ok else f.set_exception(value)
+        except (EOFError, OSError):
+            return False
+        return s.process.is_alive()
+
+    def _replace(self, s: _Slot) -> _Slot | None:
+        """Fail the task of a dead worker; a new worker in its place (none when closing)."""
+        s.process.join(timeout=5.0)
+        code = s.process.exitcode
+        if s.task is not None:
+            self.n_lost += 1
+            how = (f"killed by {signal.Signals(-code).name}" if code is not None and code < 0
+                   else f"exit status {code}")
+            s.task[0].set_exception(WorkerLost(
+                f"worker process {s.process.pid} died ({how}) while running this task"))
+            s.task = None
+        s.conn.close()
+        return None if self._closing else self._spawn()
+
+    def _stop_workers(self) -> None:
+        for s in self._slots:
+            if s.task is not None:  # only with cancel=True
+                s.process.terminate()
+            else:
+                try:
+                    s.conn.send(None)
+                except OSError:
+                    pass
+        deadline = time.monotonic() + 5.0
+        for s in self._slots:
+            s.process.join(timeout=max(0.0, deadline - time.monotonic()))
+            if s.process.is_alive():
+                s.process.kill()
+                s.process.join(timeout=5.0)
+            if s.task is not None:
+                s.task[0].set_exception(WorkerLost("the executor was shut down while this "
+                                                   "task ran"))
+                s.task = None
+            s.conn.close()
+        self._slots = []
 
 
 def _one_thread_plugin_class():
