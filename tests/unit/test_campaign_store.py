@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import sqlite3
 
-from demcal.campaign.store import Store, canonical, input_hash
+import pytest
+
+from demcal.campaign.store import (
+    SCHEMA_VERSION,
+    Store,
+    StoreBusy,
+    StoreError,
+    canonical,
+    input_hash,
+)
 
 
 def test_hash_is_canonical_and_covers_every_input():
@@ -37,3 +46,157 @@ def test_rows_states_and_wal(tmp_path):
     inv = st.begin_invocation("s", "quick")
     st.end_invocation(inv, "done", 1, 0, 0)
     assert st.invocations()[0]["status"] == "done"
+
+
+# --------------------------------------------------------------------------- versions
+# the schema demcal wrote before stores carried a version (main at 71596ae), verbatim
+SCHEMA_V1 = """
+CREATE TABLE IF NOT EXISTS runs (
+    input_hash    TEXT PRIMARY KEY,
+    stage         TEXT NOT NULL,
+    design_point  TEXT NOT NULL,
+    replicate     INTEGER NOT NULL,
+    seed          INTEGER NOT NULL,
+    test          TEXT NOT NULL,
+    plate         TEXT NOT NULL,
+    parameters    TEXT NOT NULL,
+    inputs        TEXT NOT NULL,
+    status        TEXT NOT NULL CHECK (status IN ('running', 'done', 'failed')),
+    responses     TEXT,
+    engine_version TEXT NOT NULL,
+    error         TEXT,
+    attempts      INTEGER NOT NULL DEFAULT 0,
+    submitted_at  REAL,
+    finished_at   REAL,
+    wall_s        REAL,
+    host          TEXT
+);
+CREATE TABLE IF NOT EXISTS invocations (
+    id            INTEGER PRIMARY KEY AUTOINCREMENT,
+    started_at    REAL NOT NULL,
+    finished_at   REAL,
+    study         TEXT NOT NULL,
+    preset        TEXT NOT NULL,
+    status        TEXT NOT NULL,
+    computed      INTEGER NOT NULL DEFAULT 0,
+    reused        INTEGER NOT NULL DEFAULT 0,
+    failed        INTEGER NOT NULL DEFAULT 0,
+    summary       TEXT
+);
+"""
+
+KW = dict(stage="screening-steel", design_point="pb1", replicate=0, seed=7, test="t",
+          plate="steel", parameters={"a.b": 1.0}, inputs={"x": 1}, engine_version="e1")
+
+
+def _v1_store(path):
+    con = sqlite3.connect(path)
+    con.executescript(SCHEMA_V1)
+    con.execute("INSERT INTO runs (input_hash, stage, design_point, replicate, seed, test, "
+                "plate, parameters, inputs, status, responses, engine_version, attempts, "
+                "wall_s) VALUES ('h1', 's', 'pb1', 0, 7, 't', 'steel', '{}', '{}', 'done', "
+                "'{\"angle\": 21.5}', 'e1', 1, 14.0)")
+    con.execute("INSERT INTO runs (input_hash, stage, design_point, replicate, seed, test, "
+                "plate, parameters, inputs, status, engine_version) VALUES ('h2', 's', "
+                "'pb2', 0, 8, 't', 'steel', '{}', '{}', 'running', 'e1')")
+    con.execute("INSERT INTO invocations (started_at, study, preset, status, computed) "
+                "VALUES (1.0, 'wheat2025', 'quick', 'done', 1)")
+    con.commit()
+    con.close()
+
+
+def test_a_store_of_an_older_demcal_is_migrated_and_keeps_every_run(tmp_path):
+    p = tmp_path / "old.sqlite"
+    _v1_store(p)
+    st = Store(p)
+    assert st.migrated_from == 1 and st.schema_version() == SCHEMA_VERSION
+    r = st.get("h1")
+    assert r.status == "done" and r.responses == {"angle": 21.5} and r.wall_s == 14.0
+    assert st.invocations()[0]["computed"] == 1
+    st.lock()  # what a killed old campaign left running is marked, and retried
+    assert st.recovered == 1 and st.get("h2").status == "interrupted"
+    st.mark_running("h2", **KW)
+    st.finish("h2", {"status": "done", "responses": {"angle": 20.0}})
+    st.close()
+    st = Store(p)  # opened again: nothing to migrate
+    assert st.migrated_from is None and st.counts() == {"done": 2}
+    assert st.meta()["created_by"].startswith("demcal before")
+
+
+def test_a_store_of_a_newer_demcal_or_no_store_at_all_is_refused(tmp_path):
+    p = tmp_path / "new.sqlite"
+    Store(p).close()
+    con = sqlite3.connect(p)
+    con.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
+    con.execute("UPDATE meta SET value = 'demcal 9.0' WHERE key = 'created_by'")
+    con.execute("INSERT INTO meta VALUES ('last_written_by', 'demcal 9.0')")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match=r"written by demcal 9.0 \(store schema 3\).*"
+                                         r"Upgrade demcal, or give another --store"):
+        Store(p)
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"this is not SQLite at all" * 100)
+    with pytest.raises(StoreError, match="not an SQLite file"):
+        Store(junk)
+    other = tmp_path / "other.sqlite"
+    con = sqlite3.connect(other)
+    con.execute("CREATE TABLE photos (x)")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match=r"other tables \(photos\), not a demcal store"):
+        Store(other)
+
+
+# --------------------------------------------------------------------------- one holder
+def test_a_second_campaign_on_a_held_store_is_refused_until_the_first_ends(tmp_path):
+    p = tmp_path / "s.sqlite"
+    first = Store(p)
+    first.lock("demcal calibrate --preset quick")
+    second = Store(p)  # reading is fine (demcal calibrate --plan)
+    with pytest.raises(StoreBusy, match=r"in use by another campaign \(demcal calibrate "
+                                        r"--preset quick, pid \d+ on .*compute the same "
+                                        r"runs twice"):
+        second.lock()
+    first.close()
+    second.lock()  # released with its holder
+    second.close()
+
+
+def test_the_lock_dies_with_a_sigkilled_holder(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    p = tmp_path / "s.sqlite"
+    code = ("import sys, time; from demcal.campaign.store import Store; "
+            f"s = Store({str(p)!r}); s.lock('holder'); print('held', flush=True); "
+            "time.sleep(600)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(StoreBusy, match="holder"):
+            Store(p).lock()
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    Store(p).lock()  # no stale lock to clear by hand
+
+
+def test_a_full_disk_is_a_clear_error_and_the_store_stays_whole(tmp_path):
+    p = tmp_path / "s.sqlite"
+    st = Store(p)
+    st.lock()
+    st.mark_running("h1", **KW)
+    st.finish("h1", {"status": "done", "responses": {"angle": 30.0}})
+    pages = st.con.execute("PRAGMA page_count").fetchone()[0]
+    st.con.execute(f"PRAGMA max_page_count = {pages}")  # SQLite's own 'disk is full'
+    with pytest.raises(StoreError, match=r"disk is full.*runs finished so far are kept"):
+        for i in range(200):
+            st.mark_running(f"big{i}", **{**KW, "inputs": {"pad": "x" * 20000}})
+    st.close()
+    con = sqlite3.connect(p)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    assert con.execute("SELECT status FROM runs WHERE input_hash = 'h1'").fetchone() == ("done",)
+    con.close()
