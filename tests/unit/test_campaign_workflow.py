@@ -108,19 +108,48 @@ def _flaky(**kw):
     return standin_repose(**kw)
 
 
-def test_failed_runs_are_kept_with_their_error_and_retried(tmp_path):
+def test_failed_runs_count_as_missing_points_and_are_retried_next_time(tmp_path):
     tasks.register("flaky", _flaky, version="v1")
     s = study_with_test("flaky")
     store = Store(tmp_path / "s.sqlite")
-    with pytest.raises(CampaignIncomplete, match="engine blew up"):
-        Campaign(s, store, SerialExecutor(), preset="quick", out_dir=tmp_path).run()
-    failed = [r for r in store.all_runs() if r.status == "failed"]
-    assert failed and all("engine blew up" in r.error for r in failed)
-    n_done = store.counts()["done"]
+    c, r = run(s, store, tmp_path)  # the campaign goes on without the two points
+    assert r["runs"]["failed"] == 2
+    why = [d for d in r["decisions"] if d["what"].startswith("2 run(s) failed")]
+    assert len(why) == 1 and why[0]["why"].count("RuntimeError: engine blew up") == 2
+    drop = [d for d in r["decisions"] if d["stage"] == "screening steel"
+            and d["what"].startswith("dropped 2 of 12")]
+    assert drop and r["screening"]["steel"]["anova"]["resid"]["df"] == 3  # 10 - 1 - 6
+    failed = [x for x in store.all_runs() if x.status == "failed"]
+    assert len(failed) == 2 and all("engine blew up" in x.error for x in failed)
+    n_screening = sum(len(g["hashes"]) for g in r["screening"].values())
     tasks.register("flaky", standin_repose, version="v1")  # the bug is fixed
-    c, r = run(s, store, tmp_path)
-    assert r["runs"]["reused"] >= n_done
+    c, r2 = run(s, store, tmp_path)
+    # the screening is reused but for its two failed points, computed now; the later
+    # stages follow from the complete screening (other runs)
+    assert r2["runs"]["reused"] >= n_screening - 2 and r2["runs"]["failed"] == 0
+    assert all(store.get(x.input_hash).status == "done" for x in failed)
     assert store.counts().get("failed", 0) == 0
+
+
+def _always_fails(**kw):
+    raise RuntimeError("no engine today")
+
+
+def _mostly_fails(**kw):
+    if kw["seed"] % 200 != 0:
+        raise RuntimeError("engine blew up")
+    return standin_repose(**kw)
+
+
+def test_a_stage_whose_runs_all_fail_stops_with_their_reason(tmp_path):
+    tasks.register("broken", _always_fails, version="v1")
+    with pytest.raises(CampaignIncomplete, match="every run of stage screening failed.*"
+                                                 "no engine today"):
+        run(study_with_test("broken"), Store(":memory:"), tmp_path)
+    tasks.register("mostly", _mostly_fails, version="v1")
+    with pytest.raises(CampaignIncomplete, match="no measurable response.*failed runs: "
+                                                 ".*engine blew up"):
+        run(study_with_test("mostly"), Store(":memory:"), tmp_path)
 
 
 def test_report_and_exports_are_written_and_parseable(tmp_path):

@@ -82,6 +82,7 @@ class Campaign:
     preset : preset name (default: the study's).
     out_dir : folder for per-run pictures and progress files.
     stream : where progress goes (``None``: silent).
+    invocation : the store's invocation id (recorded with each run it submits).
     """
 
     study: Study
@@ -91,6 +92,7 @@ class Campaign:
     out_dir: Path = Path("demcal-out")
     stream: Any = None
     progress_interval: float = 10.0
+    invocation: int | None = None
     decisions: list[dict] = field(default_factory=list)
 
     def __post_init__(self):
@@ -103,7 +105,8 @@ class Campaign:
             self.out_dir / "progress", workers=getattr(self.executor, "workers", 1),
             stream=self.stream, interval=self.progress_interval,
         )
-        self.n_computed = self.n_reused = self.n_failed = 0
+        self.n_computed = self.n_reused = self.n_failed = self.n_interrupted = 0
+        self.failures: list[str] = []  # per batch with failed runs: "label: reason; ..."
         self.set_by: dict[str, str] = {}  # PAIR.PROPERTY -> stage that chose its value
 
     # ------------------------------------------------------------------ helpers
@@ -141,7 +144,16 @@ class Campaign:
         return kw
 
     def run_batch(self, name: str, specs: list[RunSpec], planned_left: int = 0) -> list[dict]:
-        """Responses of every spec: from the store when done, else computed now."""
+        """Responses of every spec: from the store when done, else computed now.
+
+        A run whose worker was lost (killed, out of memory) is submitted once more, to
+        another worker; lost again, it fails with both reasons. A failed run is kept in
+        the store with its error text (the next invocation computes it again) and gives
+        ``{}`` here: its design point counts as missing, as an unmeasurable one does, and
+        the campaign goes on unless a stage has too many missing points. On SIGINT or
+        SIGTERM (KeyboardInterrupt), results already back are recorded and the runs in
+        flight are marked ``interrupted``.
+        """
         todo, out = [], {}
         for s in specs:
             rec = self.store.get(s.hash)
@@ -152,56 +164,90 @@ class Campaign:
         reused = len(specs) - len(todo)
         self.n_reused += reused
         self.progress.start_stage(name, len(specs), reused, planned_left)
-        futures = {}
+        live: dict[Any, RunSpec] = {}  # future -> spec, until its result is recorded
+        tries: dict[str, list[str]] = {}  # hash -> reasons its workers were lost
         failed = []
-        for s in todo:
-            self.store.mark_running(
-                s.hash, stage=s.stage, design_point=s.design_point, replicate=s.replicate,
-                seed=s.seed, test=self.test.name, plate=s.plate, parameters=s.parameters,
-                inputs=s.inputs, engine_version=self.engine_version,
-            )
-            run_dir = str(self.out_dir / "runs" / s.hash[:16]) if s.picture else None
-            f = self.executor.submit(
-                execute_run, self.test.fn, self._kwargs(s), self.progress.path_for(s.hash),
-                run_dir,
-            )
-            futures[f] = s
-            self.progress.submitted(s.hash, s.label)
-        for f in self.executor.as_completed(list(futures)):
-            s = futures[f]
-            try:
-                res = f.result()
-            except Exception as exc:  # the task itself never raises; a lost worker does
-                res = {"status": "failed", "responses": None,
-                       "error": f"{type(exc).__name__}: {exc}", "wall_s": None}
-            if res["status"] == "done":
-                resp = res["responses"] or {}
-                r = resp.get(self.study.target.response)
-                if r is None or (isinstance(r, int | float) and not math.isfinite(r)):
-                    # the simulation finished but its response could not be measured (e.g. a
-                    # pile too flat for the flank fits): kept as done, never recomputed for
-                    # the same inputs; the stage drops the point and records it
-                    res = {**res, "error": f"no measurable {self.study.target.response} "
-                                           f"({r!r})"}
-                elif not isinstance(r, int | float):
-                    res = {**res, "status": "failed",
-                           "error": f"response {self.study.target.response!r} is not a "
-                                    f"number: {r!r}"}
-            self.store.finish(s.hash, res)
-            self.progress.finished(s.hash, s.label, res)
-            if res["status"] == "done":
-                self.n_computed += 1
-                out[s.hash] = res["responses"]
-            else:
-                self.n_failed += 1
-                failed.append((s, res.get("error")))
+        try:
+            for s in todo:
+                self._submit(s, live)
+            pending = dict(live)
+            while pending:
+                again = {}
+                for f in self.executor.as_completed(list(pending)):
+                    s = pending[f]
+                    res = _result_of(f)
+                    if res.get("lost") and not tries.get(s.hash):
+                        tries[s.hash] = [res["error"]]
+                        self.progress.say(f"   {s.label}: {res['error']}; running it again "
+                                          "on another worker")
+                        del live[f]
+                        again.update(self._submit(s, live))
+                        continue
+                    if res.get("lost") and tries.get(s.hash):
+                        res["error"] = (f"{tries[s.hash][0]}; run again on another worker: "
+                                        f"{res['error']}")
+                    self._record(s, res, out, failed)
+                    del live[f]
+                pending = again
+        except KeyboardInterrupt:
+            for f, s in list(live.items()):  # finished while the signal came: keep them
+                if f.done() and not f.cancelled() and f.exception() is None:
+                    self._record(s, _result_of(f), out, failed)
+                    del live[f]
+            self.n_interrupted += self.store.mark_interrupted(
+                [s.hash for s in live.values()], "interrupted (SIGINT/SIGTERM) while running")
+            raise
         if failed:
-            lines = "; ".join(f"{s.label}: {(e or '').splitlines()[0]}" for s, e in failed[:5])
-            raise CampaignIncomplete(
-                f"{len(failed)} run(s) of stage {name} failed (kept in the store with their "
-                f"error text; run the command again to retry them): {lines}"
-            )
-        return [out[s.hash] for s in specs]
+            text = "; ".join(f"{s.label}: {(e or '?').splitlines()[0]}" for s, e in failed[:5])
+            self.failures.append(text)
+            if len(failed) == len(todo) == len(specs):
+                raise CampaignIncomplete(
+                    f"every run of stage {name} failed (kept in the store with their error "
+                    f"text; run the command again to retry them): {text}")
+            self.decide(
+                name, f"{len(failed)} run(s) failed; their design points count as missing",
+                "kept in the store with their error text, computed again by the next "
+                f"invocation: {text}", failed=[s.label for s, _ in failed])
+        return [out.get(s.hash, {}) for s in specs]
+
+    def _submit(self, s: RunSpec, live: dict) -> dict:
+        self.store.mark_running(
+            s.hash, stage=s.stage, design_point=s.design_point, replicate=s.replicate,
+            seed=s.seed, test=self.test.name, plate=s.plate, parameters=s.parameters,
+            inputs=s.inputs, engine_version=self.engine_version, invocation=self.invocation,
+        )
+        run_dir = str(self.out_dir / "runs" / s.hash[:16]) if s.picture else None
+        f = self.executor.submit(
+            execute_run, self.test.fn, self._kwargs(s), self.progress.path_for(s.hash),
+            run_dir,
+        )
+        live[f] = s
+        self.progress.submitted(s.hash, s.label)
+        return {f: s}
+
+    def _record(self, s: RunSpec, res: dict, out: dict, failed: list) -> None:
+        if res["status"] == "done":
+            resp = res["responses"] or {}
+            r = resp.get(self.study.target.response)
+            if r is None or (isinstance(r, int | float) and not math.isfinite(r)):
+                # the simulation finished but its response could not be measured (e.g. a
+                # pile too flat for the flank fits): kept as done, never recomputed for
+                # the same inputs; the stage drops the point and records it
+                res = {**res, "error": f"no measurable {self.study.target.response} "
+                                       f"({r!r})"}
+            elif not isinstance(r, int | float):
+                res = {**res, "status": "failed",
+                       "error": f"response {self.study.target.response!r} is not a "
+                                f"number: {r!r}"}
+        res.pop("lost", None)
+        self.store.finish(s.hash, res)
+        self.progress.finished(s.hash, s.label, res)
+        if res["status"] == "done":
+            self.n_computed += 1
+            out[s.hash] = res["responses"]
+        else:
+            self.n_failed += 1
+            failed.append((s, res.get("error")))
 
     def y(self, responses: list[dict]) -> np.ndarray:
         """Responses as floats; NaN where the test could not measure one."""
@@ -229,7 +275,8 @@ class Campaign:
                 f"dropped {len(lost)} of {len(names)} design points without a measurable "
                 f"response ({', '.join(lost) or 'none'}); {partial} averaged over fewer "
                 "replicates",
-                "the virtual test returned no value there (NaN); the analysis uses the rest",
+                "the virtual test returned no value there (NaN) or the run failed; the "
+                "analysis uses the rest",
                 dropped=lost, fraction=frac,
             )
             if frac > self.study.max_missing or int(keep.sum()) < min_left:
@@ -237,6 +284,7 @@ class Campaign:
                     f"{label}: {len(lost)} of {len(names)} design points have no measurable "
                     f"response (more than design.max_missing = {self.study.max_missing:g}, or "
                     f"fewer than {min_left} left); the virtual test cannot measure these piles"
+                    + (f"; failed runs: {self.failures[-1]}" if self.failures else "")
                 )
         return m, keep
 
@@ -738,6 +786,16 @@ class Campaign:
                 row[f"{prop}_source"] = src
             rows.append(row)
         return rows
+
+
+def _result_of(f) -> dict:
+    """A future's result; an exception (the task itself never raises: its worker was lost,
+    or the executor shut down) becomes a failed result marked ``lost``."""
+    try:
+        return dict(f.result())
+    except Exception as exc:
+        return {"status": "failed", "responses": None, "wall_s": None, "lost": True,
+                "error": f"{type(exc).__name__}: {exc}"}
 
 
 def _fmean(a) -> float:
