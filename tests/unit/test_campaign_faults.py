@@ -7,18 +7,28 @@ process-level cases drive ``demcal calibrate`` in a subprocess through that modu
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import signal
+import sqlite3
+import subprocess
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
-from test_campaign_standin import standin_repose
+import pytest
+from _procs import descendants, kill_all, wait_gone
+from test_campaign_standin import register_standin, standin_repose, standin_toml
 
 from demcal.campaign import tasks
 from demcal.campaign.executors import LocalExecutor
 from demcal.campaign.schema import load_study
 from demcal.campaign.store import Store
 from demcal.campaign.workflow import Campaign
+
+needs_proc = pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
 
 
 def _killer(marker_dir=None, **kw):
@@ -58,3 +68,276 @@ def test_a_worker_killed_mid_run_is_retried_once_elsewhere_then_failed(tmp_path)
     assert ex.n_lost == 3
     assert r["runs"]["failed"] == 1 and r["validation"]["steel"]["sample"]
     assert any(d["what"].startswith("1 run(s) failed") for d in r["decisions"])
+
+
+# --------------------------------------------------------------------------- processes
+HELPER = Path(__file__).with_name("test_campaign_standin.py")
+
+
+def _cli(study, out, delay, *extra, group=True):
+    """``demcal calibrate`` on the stand-in in a subprocess (its own process group)."""
+    env = {**os.environ, "STANDIN_DELAY": str(delay)}
+    cmd = [sys.executable, str(HELPER), str(study), "--preset", "quick", "--out", str(out),
+           "--workers", "2", "--json", "--progress-every", "0.5", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env, start_new_session=group)
+
+
+def _rows(db: Path) -> dict[str, tuple]:
+    """input_hash -> (status, attempts, finished_at), read as another process would."""
+    if not db.exists():
+        return {}
+    con = sqlite3.connect(db, timeout=10)
+    try:
+        return {h: (s, a, f) for h, s, a, f in con.execute(
+            "SELECT input_hash, status, attempts, finished_at FROM runs")}
+    except sqlite3.OperationalError:  # tables not created yet
+        return {}
+    finally:
+        con.close()
+
+
+def _wait_for(db, done=0, running=0, timeout=300.0):
+    """Wait until the store holds ``done`` finished and ``running`` running runs."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:  # a hang guard, not a limit
+        st = [r[0] for r in _rows(db).values()]
+        if st.count("done") >= done and st.count("running") >= running:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the campaign never got to {done} done, {running} running")
+
+
+def _wait_busy(out: Path, n: int, timeout=300.0):
+    """Wait until ``n`` workers are inside a run (each writes a progress file)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:  # a hang guard, not a limit
+        if len(list((out / "progress").glob("*.json"))) >= n:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{n} workers never started a run")
+
+
+@needs_proc
+def test_sigkill_of_the_campaign_leaves_no_worker_behind(tmp_path):
+    study = standin_toml(tmp_path)
+    out = tmp_path / "out"
+    p = _cli(study, out, delay=60)  # the workers are busy when the campaign dies
+    workers = []
+    try:
+        _wait_busy(out, 2)
+        workers = descendants(p.pid)
+        assert len(workers) == 2
+        os.kill(p.pid, signal.SIGKILL)  # the campaign only, as the OOM killer would
+        p.wait(timeout=60)
+        assert wait_gone(workers, 10.0) == []
+    finally:
+        kill_all(workers + [p.pid])
+    # the next campaign on the store finds the runs the killed one left running (the
+    # two in the workers and those queued behind them: all submitted)
+    left = [r[0] for r in _rows(out / "campaign.sqlite").values()].count("running")
+    st = Store(out / "campaign.sqlite")
+    st.lock()
+    assert left >= 2 and st.recovered == left and st.counts().get("running", 0) == 0
+    st.close()
+
+
+@needs_proc
+@pytest.mark.parametrize("sig, to_group", [(signal.SIGTERM, False), (signal.SIGINT, True)])
+def test_sigterm_and_ctrl_c_stop_cleanly_and_the_rerun_resumes(tmp_path, sig, to_group):
+    study = standin_toml(tmp_path)
+    out = tmp_path / "out"
+    db = out / "campaign.sqlite"
+    p = _cli(study, out, delay=1.0)
+    workers = []
+    try:
+        _wait_for(db, done=2, running=2)
+        workers = descendants(p.pid)
+        # SIGTERM to the campaign (systemd, kill); SIGINT to its whole group (Ctrl-C)
+        os.killpg(p.pid, sig) if to_group else os.kill(p.pid, sig)
+        _, err = p.communicate(timeout=120)
+    finally:
+        kill_all(workers + [p.pid])
+    assert p.returncode == 128 + sig, err
+    name = signal.Signals(sig).name
+    assert f"stopped by {name}" in err and "marked interrupted" in err
+    assert f"To resume, run the same command again (finished runs are reused):\n  " \
+           f"demcal calibrate {study}" in err
+    assert "Traceback" not in err
+    assert wait_gone(workers, 10.0) == []
+    rows = _rows(db)
+    states = [r[0] for r in rows.values()]
+    assert "running" not in states and states.count("interrupted") >= 1
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    assert con.execute("SELECT status FROM invocations").fetchall() == [("interrupted",)]
+    con.close()
+    if sig != signal.SIGTERM:
+        return
+    p2 = _cli(study, out, delay=0)
+    so, se = p2.communicate(timeout=600)
+    assert p2.returncode == 0, se
+    res = json.loads(so)
+    after = _rows(db)
+    done_before = {h: r for h, r in rows.items() if r[0] == "done"}
+    assert all(after[h] == r for h, r in done_before.items())  # none recomputed
+    assert res["runs"]["reused"] >= len(done_before)
+    assert res["runs"]["computed"] == res["runs"]["total"] - res["runs"]["reused"]
+    assert all(after[h][0] == "done" for h, r in rows.items() if r[0] == "interrupted")
+
+
+def test_a_second_campaign_on_the_same_store_is_refused(tmp_path):
+    study = standin_toml(tmp_path)
+    out = tmp_path / "out"
+    db = out / "campaign.sqlite"
+    first = _cli(study, out, delay=1.0)
+    try:
+        _wait_for(db, running=2)
+        second = _cli(study, out, delay=0)
+        so, se = second.communicate(timeout=120)
+        assert second.returncode == 2
+        assert "is in use by another campaign (demcal calibrate" in se
+        assert "compute the same runs twice" in se and "another --store" in se
+        assert "==" not in se and "Traceback" not in se  # refused before any stage
+        assert first.poll() is None  # the first goes on, untouched
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=120)
+    finally:
+        kill_all([first.pid])
+    rows = _rows(db)
+    assert rows and all(r[1] == 1 for r in rows.values())  # no run started twice
+
+
+# --------------------------------------------------------------------------- disks
+def _calibrate(study, out, *extra):
+    from demcal.cli.main import main
+
+    register_standin()
+    return main(["calibrate", str(study), "--preset", "quick", "--out", str(out),
+                 "--workers", "0", "--quiet", *extra])
+
+
+def _nothing_under(path: Path) -> bool:
+    return not path.exists() or not any(path.rglob("*"))
+
+
+def test_a_full_disk_is_refused_before_any_simulation(tmp_path, capsys, monkeypatch):
+    import shutil as _shutil
+
+    from demcal.campaign import files
+
+    study = standin_toml(tmp_path)
+    real = _shutil.disk_usage
+    monkeypatch.setattr(files.shutil, "disk_usage",
+                        lambda p: real(p)._replace(free=3 * 2**20))
+    out = tmp_path / "full" / "out"
+    assert _calibrate(study, out) == 2
+    err = capsys.readouterr().err
+    assert "--out: only 3.0 MiB free on the disk of" in err and "needs at least 64 MiB" in err
+    assert not (tmp_path / "full").exists()  # nothing created, not even the folder
+
+
+def test_an_unwritable_folder_is_refused_before_any_simulation(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from demcal.campaign import files
+
+    study = standin_toml(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real = files.tempfile.mkstemp
+
+    def mkstemp(*a, dir=None, **kw):  # what a read-only mount answers
+        if Path(dir).absolute() == ro.absolute():
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real(*a, dir=dir, **kw)
+
+    monkeypatch.setattr(files.tempfile, "mkstemp", mkstemp)
+    assert _calibrate(study, ro / "out") == 2
+    err = capsys.readouterr().err
+    assert f"--out: cannot write in {ro.absolute()} (to create {ro / 'out'}): read-only " \
+           "file system" in err
+    assert _calibrate(study, tmp_path / "ok", "--store", str(ro / "s.sqlite")) == 2
+    assert f"--store: cannot write in {ro}: read-only file system" in capsys.readouterr().err
+    assert _nothing_under(ro) and _nothing_under(tmp_path / "ok")
+
+
+def test_a_report_that_cannot_be_written_leaves_no_half_file(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from demcal.campaign import files
+
+    study = standin_toml(tmp_path)
+    out = tmp_path / "out"
+    assert _calibrate(study, out) == 0
+    before = (out / "report.md").read_text()
+    listing = sorted(p.name for p in out.iterdir())
+
+    def no_space(src, dst):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    # the disk fills after the checks: every output file fails at its last step
+    monkeypatch.setattr(files.os, "replace", no_space)
+    assert _calibrate(study, out) == 2
+    err = capsys.readouterr().err
+    assert "--out: cannot write the report in" in err and "no space left on the device" in err
+    assert "nothing is recomputed" in err
+    assert (out / "report.md").read_text() == before  # the old report, whole
+    assert sorted(p.name for p in out.iterdir()) == listing  # no temporary file left
+    st = Store(out / "campaign.sqlite")  # every simulation kept: the rerun reuses them
+    assert st.counts() == {"done": len(st.all_runs())}
+    st.close()
+
+
+def _unshare_flag() -> str | None:
+    """How this machine lets a test mount file systems in a private namespace: as root
+    ("-m") or in a user namespace ("-rm"); None when neither works."""
+    if not sys.platform.startswith("linux") or shutil.which("unshare") is None:
+        return None
+    for flag in ("-m", "-rm"):
+        r = subprocess.run(["unshare", flag, "sh", "-c", "mount -t tmpfs tmpfs /mnt"],
+                           capture_output=True)
+        if r.returncode == 0:
+            return flag
+    return None
+
+
+UNSHARE = _unshare_flag()
+
+
+_MOUNTS = r"""
+set -u
+D="$1"; STUDY="$2"; shift 2
+mount -t tmpfs -o size=1m tmpfs "$D/full"
+dd if=/dev/zero of="$D/full/fill" bs=4k count=1000 2>/dev/null
+mount -t tmpfs -o ro tmpfs "$D/ro"
+for case in "--out $D/ro/out" "--out $D/full/out" "--out $D/ok --store $D/ro/s.sqlite"; do
+    echo "== $case"
+    "$@" "$STUDY" --preset quick --workers 0 --quiet $case 2>&1
+    echo "rc=$?"
+done
+ls -A "$D/ro" "$D/ok" 2>&1
+"""
+
+
+@pytest.mark.skipif(UNSHARE is None, reason="needs 'unshare -m' and tmpfs mounts")
+def test_a_real_read_only_or_full_mount_is_refused(tmp_path):
+    """The same refusals on real file systems: a read-only tmpfs and a full 1 MiB one,
+    mounted in a private mount namespace (nothing outside this test sees them)."""
+    for d in ("full", "ro"):
+        (tmp_path / d).mkdir()
+    study = standin_toml(tmp_path)
+    script = tmp_path / "mounts.sh"
+    script.write_text(_MOUNTS)
+    r = subprocess.run(["unshare", UNSHARE, "sh", str(script), str(tmp_path), str(study),
+                        sys.executable, str(HELPER)], capture_output=True, text=True,
+                       timeout=600)
+    cases = r.stdout.split("== ")[1:]
+    assert len(cases) == 3, r.stdout + r.stderr
+    ro, full, store = cases
+    assert "rc=2" in ro and "--out: cannot write in" in ro and "read-only file system" in ro
+    assert "rc=2" in full and "--out: cannot write in" in full
+    assert "no space left on the device" in full
+    assert "rc=2" in store and "--store: cannot write in" in store
+    assert "Traceback" not in r.stdout
+    assert not (tmp_path / "ok").exists()  # refused before the output folder was made

@@ -47,6 +47,9 @@ def standin_repose(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulu
         - 3.0 * g(f"{wp}.restitution", 0.45)
         + 300.0 * (g(f"{wp}.rolling_friction", 0.11) - 0.11) ** 2
     )
+    # STANDIN_DELAY [s] slows runs down without entering their inputs (hashes): the fault
+    # tests keep runs in flight for a signal, then resume at full speed
+    delay = float(os.environ.get("STANDIN_DELAY", delay))
     key = ",".join(f"{k}={v:.10g}" for k, v in sorted(p.items()))
     rng = np.random.default_rng([int(seed), zlib.crc32(key.encode()), n_grains])
     steps = 4 if delay else 1

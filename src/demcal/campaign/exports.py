@@ -14,6 +14,8 @@ import csv
 import json
 from pathlib import Path
 
+from .files import atomic_open, atomic_write
+
 PROPS = ("static_friction", "restitution", "rolling_friction")
 PLACEHOLDER = {"restitution": 0.5, "static_friction": 0.5, "rolling_friction": 0.0}
 
@@ -44,7 +46,7 @@ def _pair_table(result: dict) -> dict[tuple[str, str], dict]:
 
 
 def write_calibrated_csv(result: dict, path: Path) -> Path:
-    with open(path, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["pair", *PROPS, *(f"{p}_bench" for p in PROPS),
                     *(f"{p}_source" for p in PROPS)])
@@ -56,7 +58,7 @@ def write_calibrated_csv(result: dict, path: Path) -> Path:
 
 
 def write_calibrated_json(result: dict, path: Path) -> Path:
-    path.write_text(json.dumps(summary(result), indent=1))
+    atomic_write(path, json.dumps(summary(result), indent=1))
     return path
 
 
@@ -86,7 +88,7 @@ def write_edem(result: dict, out: Path) -> list[Path]:
     order, mats = _materials(result)
     pairs = _pair_table(result)
     pm = out / "edem_materials.csv"
-    with open(pm, "w", newline="") as fh:
+    with atomic_open(pm, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["material", "poisson_ratio", "shear_modulus_pa", "density_kg_m3"])
         for m in order:
@@ -98,7 +100,7 @@ def write_edem(result: dict, out: Path) -> list[Path]:
     for m in order:
         if (particle, m) in pairs:
             rows.append((particle, m, pairs[(particle, m)]))
-    with open(pi, "w", newline="") as fh:
+    with atomic_open(pi, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["material_1", "material_2", "coefficient_of_restitution",
                     "coefficient_of_static_friction", "coefficient_of_rolling_friction"])
@@ -121,7 +123,7 @@ def write_edem(result: dict, out: Path) -> list[Path]:
     for a, b, d in rows:
         lines.append(f"| {a}-{b} | {d['restitution']:.4g} | {d['static_friction']:.4g} | "
                      f"{d['rolling_friction']:.4g} |")
-    md.write_text("\n".join(lines) + "\n")
+    atomic_write(md, "\n".join(lines) + "\n")
     return [pm, pi, md]
 
 
@@ -156,7 +158,7 @@ def liggghts_snippet(result: dict) -> str:
 
 
 def write_liggghts(result: dict, path: Path) -> Path:
-    path.write_text(liggghts_snippet(result))
+    atomic_write(path, liggghts_snippet(result))
     return path
 
 

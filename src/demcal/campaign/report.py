@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
+
 PROPS = ("static_friction", "restitution", "rolling_friction")
 
 
@@ -37,7 +39,7 @@ def _save(fig, path: Path) -> bytes:
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     _plt().close(fig)
     data = buf.getvalue()
-    path.write_bytes(data)
+    atomic_write(path, data)
     return data
 
 
@@ -361,7 +363,7 @@ def write_report(result: dict, out: str | Path) -> dict[str, Path]:
         elif kind == "img":
             name, src = payload
             data = src.read_bytes()
-            (figdir / f"{name}.png").write_bytes(data)
+            atomic_write(figdir / f"{name}.png", data)
             md.append(f"![{name}](figures/{name}.png)")
             body.append(f'<img alt="{name}" src="data:image/png;base64,'
                         f'{base64.b64encode(data).decode()}">')
@@ -374,6 +376,6 @@ def write_report(result: dict, out: str | Path) -> dict[str, Path]:
     doc = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
            f"<style>{style}</style></head><body>{''.join(body)}</body></html>")
     ph, pm = out / "report.html", out / "report.md"
-    ph.write_text(doc, encoding="utf-8")
-    pm.write_text("\n".join(md), encoding="utf-8")
+    atomic_write(ph, doc)
+    atomic_write(pm, "\n".join(md))
     return {"html": ph, "markdown": pm}

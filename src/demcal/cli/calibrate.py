@@ -3,17 +3,20 @@
     demcal calibrate [STUDY.toml] [--store FILE.sqlite] [--workers N]
                      [--scheduler ADDR|local] [--preset quick|faithful] [--out DIR] [--json]
 
-Without STUDY the shipped wheat 2025 study runs. The study is validated before any
-simulation. Every simulation is kept in the SQLite store as it finishes; running the
+Without STUDY the shipped wheat 2025 study runs. The study is validated, and the output
+folder and the store checked (writable, room, no other campaign on the store), before
+any simulation. Every simulation is kept in the SQLite store as it finishes; running the
 same command again resumes (finished runs are reused, failed and interrupted ones are
-computed again). Progress goes to stderr; ``--json`` prints the final parameter table
-and the validation result as one JSON object on stdout.
+computed again). SIGINT, SIGTERM and SIGHUP stop the campaign cleanly (exit status 128 +
+the signal's number) and say how to resume. Progress goes to stderr; ``--json`` prints
+the final parameter table and the validation result as one JSON object on stdout.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -92,47 +95,114 @@ def main(argv: list[str]) -> int:
 
     get_test(run_study.virtual_test.name)
     out = Path(args.out or f"demcal-out/{study.name}-{preset.name}")
-    out.mkdir(parents=True, exist_ok=True)
     store_path = Path(args.store) if args.store else out / "campaign.sqlite"
+    command = shlex.join(["demcal", "calibrate", *argv])
 
-    from demcal.campaign.executors import make_executor
-    from demcal.campaign.exports import summary, write_exports
-    from demcal.campaign.report import write_report
+    from demcal.campaign.files import check_writable
+
+    # before any simulation: both folders writable with room, the store ours alone
+    check_writable(out, "--out")
+    if store_path.parent.absolute() != out.absolute():
+        check_writable(store_path.parent, "--store")
     from demcal.campaign.store import Store
-    from demcal.campaign.workflow import Campaign, CampaignIncomplete, result_json
 
     store = Store(store_path)
+    try:
+        store.lock(command)
+    except BaseException:
+        store.close()
+        raise
     stream = None if args.quiet else sys.stderr
-    executor = make_executor(args.workers, args.scheduler)
-    inv = store.begin_invocation(study.name, preset.name)
-    camp = Campaign(study, store, executor, preset=preset.name, out_dir=out, stream=stream,
-                    progress_interval=args.progress_every)
+    say = (lambda text: print(text, file=stream, flush=True)) if stream else (lambda t: None)
+    if store.migrated_from is not None:
+        say(f"demcal calibrate: store {store_path} migrated from schema "
+            f"{store.migrated_from} to {store.schema_version()} (every run kept)")
+    if store.recovered:
+        say(f"demcal calibrate: {store.recovered} run(s) left running by an earlier "
+            "campaign that was killed are marked interrupted and will be computed again")
+    out.mkdir(parents=True, exist_ok=True)
+    return _run(args, study, preset, out, store, store_path, command, stream)
+
+
+def _run(args, study, preset, out, store, store_path, command, stream) -> int:
+    from demcal.campaign.executors import make_executor
+    from demcal.campaign.exports import summary, write_exports
+    from demcal.campaign.files import reason
+    from demcal.campaign.lifecycle import Interrupted, deferred_signals, stop_signals
+    from demcal.campaign.report import write_report
+    from demcal.campaign.store import StoreError
+    from demcal.campaign.workflow import Campaign, CampaignIncomplete, result_json
+    from demcal.errors import InputError
+
     status = "failed"
     result = None
+    camp = None
+    executor = None
     try:
-        result = camp.run()
-        status = "done"
-    except CampaignIncomplete:
-        status = "incomplete"
+        with stop_signals():
+            executor = make_executor(args.workers, args.scheduler)
+            inv = store.begin_invocation(study.name, preset.name, command)
+            camp = Campaign(study, store, executor, preset=preset.name, out_dir=out,
+                            stream=stream, progress_interval=args.progress_every,
+                            invocation=inv)
+            try:
+                result = camp.run()
+                status = "done"
+            except CampaignIncomplete:
+                status = "incomplete"
+                raise
+            except KeyboardInterrupt:
+                status = "interrupted"
+                raise
+            finally:
+                with deferred_signals():  # a second Ctrl-C must not cut the clean-up short
+                    executor.shutdown(cancel=status != "done")
+                    try:
+                        store.end_invocation(
+                            inv, status, camp.n_computed, camp.n_reused, camp.n_failed,
+                            None if result is None
+                            else summary(json.loads(result_json(result))))
+                    except StoreError:  # the disk is full: the reason already on its way
+                        pass
+    except KeyboardInterrupt as exc:
+        with deferred_signals():
+            if executor is not None and status != "interrupted":
+                executor.shutdown(cancel=True)  # stopped while the executor started
+            done = store.counts().get("done", 0)
+            store.close()
+        name = exc.name if isinstance(exc, Interrupted) else "SIGINT"
+        signum = exc.signum if isinstance(exc, Interrupted) else 2
+        computed = camp.n_computed if camp else 0
+        stopped = camp.n_interrupted if camp else 0
+        print(f"demcal calibrate: stopped by {name}. {done} finished run(s) are kept in "
+              f"{store_path} ({computed} computed by this invocation); {stopped} unfinished "
+              "run(s) (running or queued) were stopped and marked interrupted. To resume, "
+              f"run the same command again (finished runs are reused):\n  {command}",
+              file=sys.stderr)
+        return 128 + signum
+    except BaseException:
+        store.close()
         raise
-    except KeyboardInterrupt:
-        status = "interrupted"
-        executor.shutdown(cancel=True)
-        raise
+    try:
+        text = result_json(result)
+        from demcal.campaign.files import atomic_write
+
+        atomic_write(out / "result.json", text)
+        result = json.loads(text)  # plain JSON from here on: report and exports read only that
+        report = write_report(result, out)
+        exports = write_exports(result, out)
+    except OSError as exc:
+        raise InputError("--out", f"cannot write the report in {out}: {reason(exc)}. Every "
+                         f"simulation is kept in {store_path}: free some space and run the "
+                         "same command again (nothing is recomputed)") from None
     finally:
-        store.end_invocation(inv, status, camp.n_computed, camp.n_reused, camp.n_failed,
-                             None if result is None else summary(json.loads(result_json(result))))
-        if status != "interrupted":
-            executor.shutdown(cancel=status != "done")
-    text = result_json(result)
-    (out / "result.json").write_text(text)
-    result = json.loads(text)  # plain JSON from here on: report and exports read only that
-    report = write_report(result, out)
-    exports = write_exports(result, out)
-    store.close()
+        store.close()
     r = result["runs"]
+    failed = (f", {r['failed']} failed (kept in the store with their reason; the next "
+              "invocation computes them again)" if r.get("failed") else "")
     print(f"demcal calibrate: {r['total']} simulations ({r['computed']} computed, "
-          f"{r['reused']} reused from {store_path}) in {result['wall_s']:.1f} s", file=sys.stderr)
+          f"{r['reused']} reused from {store_path}{failed}) in {result['wall_s']:.1f} s",
+          file=sys.stderr)
     print(f"report:  {report['html']}\n         {report['markdown']}", file=sys.stderr)
     for k, v in exports.items():
         print(f"{k + ':':<20} {v}", file=sys.stderr)
