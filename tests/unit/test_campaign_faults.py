@@ -341,3 +341,47 @@ def test_a_real_read_only_or_full_mount_is_refused(tmp_path):
     assert "rc=2" in store and "--store: cannot write in" in store
     assert "Traceback" not in r.stdout
     assert not (tmp_path / "ok").exists()  # refused before the output folder was made
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_a_dask_worker_killed_mid_run_is_retried_once_elsewhere_then_failed(tmp_path):
+    from demcal.campaign.executors import DaskExecutor
+
+    tasks.register("killer", _killer, version="v1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="killer",
+                                        options={"marker_dir": str(tmp_path)}))
+    store = Store(tmp_path / "s.sqlite")
+    ex = DaskExecutor("local", workers=2, processes=True)
+    try:
+        r = Campaign(s, store, ex, preset="quick", out_dir=tmp_path).run()
+    finally:
+        ex.shutdown()
+    attempts = dict(store.con.execute("SELECT seed, attempts FROM runs").fetchall())
+    runs = {x.seed: x for x in store.all_runs()}
+    assert runs[1300].status == "done" and attempts[1300] == 2
+    assert runs[1500].status == "failed" and attempts[1500] == 2
+    assert runs[1500].error.count("KilledWorker") == 2
+    # Dask may have handed a dying worker its next run already (a small batch is not
+    # queued on the scheduler): such a run is lost with it, never started, and run again
+    others = {k for k in attempts if k not in (1300, 1500)}
+    assert all(runs[k].status == "done" and attempts[k] <= 2 for k in others)
+    assert sum(attempts[k] == 2 for k in others) <= 2
+    assert r["runs"]["failed"] == 1
+
+
+@needs_proc
+def test_sigkill_of_a_campaign_on_a_local_dask_cluster_leaves_no_process(tmp_path):
+    study = standin_toml(tmp_path)
+    out = tmp_path / "out"
+    p = _cli(study, out, 60, "--scheduler", "local")
+    procs = []
+    try:
+        _wait_busy(out, 2)
+        procs = descendants(p.pid)  # the Dask workers (and multiprocessing's helpers)
+        assert len(procs) >= 2
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=60)
+        assert wait_gone(procs, 10.0) == []
+    finally:
+        kill_all(procs + [p.pid])

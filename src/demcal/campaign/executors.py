@@ -343,6 +343,7 @@ class DaskExecutor:
 
     def __init__(self, address: str = "local", workers: int | None = None,
                  processes: bool = True):
+        import dask
         from distributed import Client, LocalCluster
 
         self._cluster = None
@@ -352,10 +353,18 @@ class DaskExecutor:
             # this process: Numba refuses a changed NUMBA_NUM_THREADS once its thread pool
             # runs, so mutating os.environ here breaks every later compile in the caller.
             extra = {"env": {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}} if processes else {}
-            self._cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=processes,
-                dashboard_address=None, silence_logs=40, **extra,
-            )
+            # A task whose worker dies fails at once (KilledWorker) instead of being tried
+            # on 3 more workers: the campaign runs it once more itself, as on local
+            # processes. One task per worker at a time (saturation 1.0), so that a dying
+            # worker takes no queued task down with it. Worker processes end with this
+            # one: each holds a pipe to its parent and exits when it closes
+            # (distributed's AsyncProcess; tested with SIGKILL).
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                                  "distributed.scheduler.worker-saturation": 1.0}):
+                self._cluster = LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=processes,
+                    dashboard_address=None, silence_logs=40, **extra,
+                )
             self._client = Client(self._cluster)
         else:
             self._client = Client(address)
