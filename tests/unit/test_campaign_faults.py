@@ -1,8 +1,9 @@
 """Faults a campaign survives: a worker killed mid-run, SIGINT/SIGTERM, SIGKILL of the
-campaign, two campaigns on one store, a read-only or full disk.
+campaign, two campaigns on one store, a read-only or full disk, unstable simulations.
 
-Everything runs the cheap stand-in virtual test (test_campaign_standin.py); the
-process-level cases drive ``demcal calibrate`` in a subprocess through that module.
+The campaign cases run the cheap stand-in virtual test (test_campaign_standin.py); the
+process-level ones drive ``demcal calibrate`` in a subprocess through that module. The
+unstable simulations are real, small DEM runs.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from demcal.campaign import tasks
 from demcal.campaign.executors import LocalExecutor
 from demcal.campaign.schema import load_study
 from demcal.campaign.store import Store
+from demcal.campaign.tasks import execute_run
 from demcal.campaign.workflow import Campaign
 
 needs_proc = pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
@@ -385,3 +387,74 @@ def test_sigkill_of_a_campaign_on_a_local_dask_cluster_leaves_no_process(tmp_pat
         assert wait_gone(procs, 10.0) == []
     finally:
         kill_all(procs + [p.pid])
+
+
+# --------------------------------------------------------------------------- unstable runs
+# real, small DEM runs (the funnel test of test_virtual_repose.py: 60 grains, 1e6 Pa)
+def _small_repose(**kw):
+    from demcal.virtual.repose import FunnelGeometry, run_repose
+
+    geo = FunnelGeometry(outlet_height=0.025, top_diameter=0.06, top_height=0.07,
+                         plate_size=(0.04, 0.04))
+    return run_repose(**{"n_grains": 60, "shear_modulus": 1e6, "settle": "energy",
+                         "t_end": 1.0, "ke_per_grain": 1e-9, "geometry": geo, "threads": 1,
+                         **kw})
+
+
+def _default_dt(plate, shear_modulus=1e6):
+    from demcal.dem import Simulation
+    from demcal.virtual.repose import FunnelGeometry, build_repose_model
+
+    geo = FunnelGeometry(outlet_height=0.025, top_diameter=0.06, top_height=0.07,
+                         plate_size=(0.04, 0.04))
+    model, _, _ = build_repose_model(plate, 60, shear_modulus=shear_modulus, geometry=geo)
+    return Simulation(model, threads=1).dt
+
+
+@pytest.mark.filterwarnings("ignore:dt = ")
+@pytest.mark.parametrize("plate, seed", [("steel", 1), ("rubber", 0)])  # 4x: both missed
+def test_a_time_step_5x_too_large_is_a_failed_run_with_its_reason(plate, seed):
+    dt = 5 * _default_dt(plate)
+    r = execute_run(_small_repose, {"plate": plate, "seed": seed, "dt": dt})
+    assert r["status"] == "failed" and r["responses"] is None  # no angle, right or wrong
+    assert r["error"].startswith("SimulationError: overlap/radius ")
+    assert "exceeds max_overlap_ratio 0.25" in r["error"] and "time step" in r["error"]
+
+
+def test_a_contact_too_soft_for_its_load_is_a_failed_run_with_its_reason():
+    r = execute_run(_small_repose, {"plate": "steel", "seed": 0, "shear_modulus": 1e3})
+    assert r["status"] == "failed"
+    assert "overlap/radius" in r["error"] and "too soft" in r["error"]
+
+
+def _two_spheres(kind="leave"):
+    """Two wheat spheres over a steel plane in a 2 x 2 x 6 cm domain; ``leave``: one is
+    thrown sideways at 1 m/s; ``nan``: one's velocity is NaN (as a blown-up force makes)."""
+    import numpy as np
+
+    from demcal.dem import Material, ModelBuilder, Simulation, walls
+
+    b = ModelBuilder(gravity=(0, 0, -9.81), domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.05)))
+    b.add_material(Material("wheat", shear_modulus=1e6, poisson_ratio=0.29, density=1350))
+    b.add_material(Material("steel", shear_modulus=7.9e10, poisson_ratio=0.3, density=7865))
+    for m in ("wheat", "steel"):
+        b.set_pair("wheat", m, restitution=0.5, static_friction=0.5, rolling_friction=0.05)
+    t = b.add_template([[0, 0, 0]], [1e-3], "wheat")
+    b.add_wall(walls.Plane((0, 0, 0), (0, 0, 1)), material="steel")
+    sim = Simulation(b.finalize(), threads=1)
+    v = [[1.0, 0, 0], [0, 0, 0]] if kind == "leave" else None
+    sim.add_bodies([t, t], [[0, 0, 0.01], [0.003, 0, 0.01]], velocities=v)
+    if kind == "nan":
+        sim.state.body_vel[0, 2] = np.nan
+    sim.run(0.05)
+    return {"angle_of_repose_deg": 0.0, "simulated_s": sim.t}
+
+
+@pytest.mark.parametrize("kind, text", [("leave", r"left the domain at t = 0.01"),
+                                        ("nan", r"left the domain .* nan\] m")])
+def test_grains_leaving_the_domain_or_nan_are_a_failed_run_with_its_reason(kind, text):
+    import re
+
+    r = execute_run(_two_spheres, {"kind": kind})
+    assert r["status"] == "failed" and r["error"].startswith("SimulationError: body ")
+    assert re.search(text, r["error"])

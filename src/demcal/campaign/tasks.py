@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import os
 import time
 import traceback
@@ -172,13 +173,37 @@ def _plain(x):
     return str(x)
 
 
+#: fields of a result that a sound simulation always has finite (NaN angles are allowed:
+#: a pile too flat to measure says so in its note)
+MUST_BE_FINITE = ("kinetic_energy_j", "simulated_s", "n_grains", "dt_s")
+
+
+def unstable(d: dict) -> str | None:
+    """Why a test's result shows a simulation gone wrong, or None.
+
+    The engine stops a run whose overlaps exceed its limit or whose bodies leave the
+    domain or turn NaN (``SimulationError``, the run fails with its text); this is the
+    wrapper's second look: an infinite number anywhere in the result, or a non-finite
+    kinetic energy, time, grain count or time step (:data:`MUST_BE_FINITE`).
+    """
+    for k in MUST_BE_FINITE:
+        v = d.get(k)
+        if isinstance(v, float) and not math.isfinite(v):
+            return f"{k} is {v!r}"
+    for k, v in d.items():
+        if isinstance(v, float) and math.isinf(v):
+            return f"{k} is {v!r}"
+    return None
+
+
 def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None = None,
                 out_dir: str | None = None) -> dict:
     """Run one simulation in a worker; never raises (failures come back as text).
 
     Returns ``{"status": "done"|"failed", "responses": dict|None, "error": str|None,
     "wall_s": float, "host": str, "pid": int}``. The worker computes only; the main
-    process writes the store.
+    process writes the store. A result that :func:`unstable` rejects is failed, its
+    responses kept for the record.
     """
     t0 = time.perf_counter()
     kw = dict(kwargs)
@@ -189,8 +214,10 @@ def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None 
         kw["out_dir"] = out_dir
     try:
         res = fn(**kw)
-        d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
-        out = {"status": "done", "responses": _plain(d), "error": None}
+        d = _plain(res.to_dict() if hasattr(res, "to_dict") else dict(res))
+        bad = unstable(d)
+        out = ({"status": "done", "responses": d, "error": None} if bad is None else
+               {"status": "failed", "responses": d, "error": f"unstable simulation: {bad}"})
     except Exception as exc:  # kept with its text in the store, retried next invocation
         out = {
             "status": "failed",
