@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import copy
+import math
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from demcal.campaign.presets import apply_preset, resolve_preset
 from demcal.campaign.schema import Study, dump_study, load_study
@@ -156,3 +159,146 @@ def test_plan_counts_runs_without_running_any(tmp_path):
     assert pl["preset"] == "quick" and pl["total"] == sum(s["runs"] for s in pl["stages"])
     assert pl["projected_s"] == pl["total"] * 60 / 2 < 1800
     assert not (tmp_path / "demcal-out").exists()
+
+
+# --------------------------------------------------------------------------- any bad value
+# Every node of the shipped study (tables, lists, values) replaced by anything a TOML
+# file (or a Python caller) can hold, or deleted: the parser accepts it with every
+# number finite, or refuses it with an InputError naming the field; never another error.
+def _nodes(d, path=()):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _nodes(v, (*path, k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            yield from _nodes(v, (*path, i))
+    if path:
+        yield path
+
+
+def _name(path) -> str:
+    out = ""
+    for k in path:
+        out += f"[{k}]" if isinstance(k, int) else (f".{k}" if out else k)
+    return out
+
+
+_BASE = load_study().to_dict()
+_NODES = list(_nodes(_BASE))
+
+
+def _at(d, path):
+    for k in path:
+        d = d[k]
+    return d
+
+
+_NUMERIC = [p for p in _NODES
+            if isinstance(_at(_BASE, p), int | float) and not isinstance(_at(_BASE, p), bool)]
+ANY = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, 5e-324]),
+    st.integers(min_value=-2**63, max_value=2**63 - 1),
+    st.booleans(), st.text(max_size=6), st.none(),
+    st.lists(st.one_of(st.floats(), st.text(max_size=3)), max_size=3),
+    st.dictionaries(st.text(max_size=4), st.one_of(st.integers(), st.floats()), max_size=2),
+)
+
+
+def _finite_everywhere(x) -> bool:
+    if isinstance(x, float):
+        return math.isfinite(x)
+    if isinstance(x, dict):
+        return all(_finite_everywhere(v) for v in x.values())
+    if isinstance(x, list | tuple):
+        return all(_finite_everywhere(v) for v in x)
+    return True
+
+
+@given(path=st.sampled_from(_NODES), value=ANY, delete=st.booleans())
+def test_property_any_value_anywhere_is_accepted_finite_or_refused_by_name(path, value, delete):
+    d = copy.deepcopy(_BASE)
+    parent = _at(d, path[:-1])
+    if delete and isinstance(parent, dict):
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = value
+    try:
+        s = Study.from_dict(d)
+    except InputError as e:
+        assert e.reason, str(e)
+        name = _name(path)
+        if not _related(e.field, name):
+            # a field that refers to the changed one (a factor's pair, a group's factor
+            # ids): named with what it refers to
+            old = _at(_BASE, path)
+            tokens = {str(path[-1]), str(path[-1]).replace("_", "-")}
+            if isinstance(old, str):
+                tokens.add(old)
+            assert any(t in e.reason for t in tokens), (name, str(e))
+        return
+    assert _finite_everywhere(s.to_dict()), (path, value)
+
+
+def _related(field: str, name: str) -> bool:
+    """``field`` is ``name``, inside it, or one of the tables that hold it."""
+    return any(a == b or a.startswith(b + ".") or a.startswith(b + "[")
+               for a, b in ((field, name), (name, field)))
+
+
+@given(path=st.sampled_from(_NUMERIC),
+       value=st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, "abc", True, [1.0],
+                                        {}]), st.floats(allow_nan=False)))
+def test_property_a_bad_number_is_named_with_its_accepted_range(path, value):
+    d = copy.deepcopy(_BASE)
+    _at(d, path[:-1])[path[-1]] = value
+    try:
+        Study.from_dict(d)
+    except InputError as e:
+        name = _name(path)
+        if e.field != name:  # an order constraint names the other end of the pair
+            assert "must be below" in e.reason or "must not exceed" in e.reason, str(e)
+            assert f"{value:g}" in e.reason, str(e)
+        elif isinstance(value, float) and math.isfinite(value):
+            assert any(w in e.reason for w in ("accepted range", "must", "expected an "
+                                               "integer", "not a Plackett-Burman size",
+                                               "need")), str(e)
+        else:  # NaN, infinities and non-numbers: the range is in the message
+            assert "expected" in e.reason, str(e)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("field", ["target.mean", "bench.wheat-steel.static_friction",
+                                   "grain.length_mm.sd", "stages.steepest_ascent[0].step",
+                                   "virtual_test.options.t_end"])
+def test_nan_and_infinities_are_refused_everywhere(field, value):
+    d = copy.deepcopy(_BASE)
+    d.setdefault("virtual_test", {}).setdefault("options", {})["t_end"] = 1.0
+    keys = [int(k) if k.isdigit() else k
+            for k in field.replace("[", ".").replace("]", "").split(".")]
+    _at(d, keys[:-1])[keys[-1]] = value
+    with pytest.raises(InputError) as e:
+        Study.from_dict(d)
+    assert e.value.field == field and "expected a" in e.value.reason
+
+
+def test_a_study_file_that_is_not_text_is_refused(tmp_path):
+    p = tmp_path / "study.toml"
+    p.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(InputError, match="not a UTF-8 text file"):
+        load_study(p)
+
+
+@pytest.mark.parametrize("options, field, text", [
+    ({"settle": "never"}, "settle", "expected one of time, energy"),
+    ({"t_end": -1.0}, "t_end", "outside the accepted range (0, inf)"),
+    ({"seed": 3}, "seed", "set by the campaign"),
+    ({"colour": "red"}, "colour", "not an option of this virtual test; accepted: settle"),
+    ({"n_templates": 0}, "n_templates", "expected an integer >= 1"),
+])
+def test_virtual_test_options_are_checked_before_any_run(options, field, text):
+    from demcal.campaign.tasks import get_test
+
+    with pytest.raises(InputError) as e:
+        get_test("repose").check_options(options)
+    assert e.value.field == f"virtual_test.options.{field}" and text in e.value.reason

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from demcal.errors import InputError, check_range
+from demcal.errors import InputError
+from demcal.errors import check_range as _check_range
 
 PROPERTIES = ("static_friction", "restitution", "rolling_friction")
 STAGE_NAMES = ("screening", "steepest_ascent", "box_behnken", "validation")
@@ -28,6 +29,11 @@ PB_RUNS = (8, 12, 16, 20, 24)
 
 
 # --------------------------------------------------------------------------- helpers
+def check_range(field, value, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+    """:func:`demcal.errors.check_range` for study files: NaN and infinities refused."""
+    return _check_range(field, value, lo, hi, lo_open, hi_open, finite=True)
+
+
 def _take(d: dict, where: str, allowed: set[str]) -> dict:
     if not isinstance(d, dict):
         raise InputError(where or "study", f"expected a table, got {type(d).__name__}")
@@ -83,6 +89,40 @@ def _str(d: dict, key: str, where: str, default=None, choices=None) -> str:
     if choices is not None and v not in choices:
         raise InputError(f, f"{v!r} is not one of: {', '.join(choices)}")
     return v
+
+
+def _options(d: dict, key: str, where: str) -> dict:
+    """A table of keyword arguments for the virtual test: TOML values, numbers finite.
+
+    What each option means is the test's business (``demcal.campaign.tasks`` checks the
+    names against the test's parameters before any run); here only what no test can use.
+    """
+    f = f"{where}.{key}"
+    opts = d.get(key, {})
+    if not isinstance(opts, dict):
+        raise InputError(f, "expected a table of keyword arguments, e.g. { t_end = 1.5 }")
+
+    def check(v, name):
+        if isinstance(v, bool | str):
+            return
+        if isinstance(v, int | float):
+            check_range(name, v)
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                check(x, f"{name}[{i}]")
+        elif isinstance(v, dict):
+            for k, x in v.items():
+                check(x, f"{name}.{k}")
+        else:
+            raise InputError(name, f"expected a number, string, boolean, list or table, "
+                             f"got {v!r:.60}")
+
+    for k, v in opts.items():
+        if not isinstance(k, str) or not k.isidentifier():
+            raise InputError(f"{f}.{k}", "an option is a keyword argument name (letters, "
+                             "digits, _)")
+        check(v, f"{f}.{k}")
+    return copy.deepcopy(opts)
 
 
 def _drop_none(d: dict) -> dict:
@@ -170,7 +210,10 @@ class Grain:
         if not isinstance(rr, list | tuple) or len(rr) != 2:
             raise InputError(f"{where}.sphere_radius_mm", "expected [min, max]")
         r0 = check_range(f"{where}.sphere_radius_mm[0]", rr[0], lo=0.0, lo_open=True)
-        r1 = check_range(f"{where}.sphere_radius_mm[1]", rr[1], lo=r0)
+        r1 = check_range(f"{where}.sphere_radius_mm[1]", rr[1], lo=0.0, lo_open=True)
+        if r1 < r0:
+            raise InputError(f"{where}.sphere_radius_mm", f"[min, max]: min ({r0:g}) must "
+                             f"not exceed max ({r1:g})")
         tgm = d.get("thousand_grain_mass_g")
         return cls(
             length_mm=size("length_mm"),
@@ -236,16 +279,14 @@ class VirtualTestSpec:
     def from_dict(cls, d: dict, where: str = "virtual_test") -> VirtualTestSpec:
         _take(d, where, {"name", "n_grains", "shear_modulus", "options"})
         sm = d.get("shear_modulus")
-        opts = d.get("options", {})
-        if not isinstance(opts, dict):
-            raise InputError(f"{where}.options", "expected a table of keyword arguments")
+        opts = _options(d, "options", where)
         return cls(
             name=_str(d, "name", where, "repose"),
             n_grains=_int(d, "n_grains", where, 600, lo=1),
             shear_modulus=None
             if sm is None
             else check_range(f"{where}.shear_modulus", sm, lo=0.0, lo_open=True),
-            options=copy.deepcopy(opts),
+            options=opts,
         )
 
 
@@ -499,7 +540,7 @@ class Validation:
         if not isinstance(plates, list) or not plates:
             raise InputError(f"{where}.plates", "expected a non-empty list of plate materials")
         for i, p in enumerate(plates):
-            if p not in materials:
+            if not isinstance(p, str) or p not in materials:
                 raise InputError(f"{where}.plates[{i}]", f"unknown material {p!r}")
         return cls(
             replicates=_int(d, "replicates", where, 3, lo=2),
@@ -626,9 +667,7 @@ class Preset:
     @classmethod
     def from_dict(cls, name, d, where) -> Preset:
         _take(d, where, {"label", "shear_modulus", "options", *cls.INTS})
-        opts = d.get("options", {})
-        if not isinstance(opts, dict):
-            raise InputError(f"{where}.options", "expected a table")
+        opts = _options(d, "options", where)
         sm = d.get("shear_modulus")
         ints = {k: _int(d, k, where, lo=lo) for k, lo in cls.INTS.items() if k in d}
         return cls(
@@ -637,7 +676,7 @@ class Preset:
             shear_modulus=None
             if sm is None
             else check_range(f"{where}.shear_modulus", sm, lo=0.0, lo_open=True),
-            options=copy.deepcopy(opts),
+            options=opts,
             **ints,
         )
 
@@ -722,13 +761,20 @@ class Study:
 
         bench_d = _req(d, "bench", "")
         _take(bench_d, "bench", set(bench_d) if isinstance(bench_d, dict) else set())
+        if not bench_d:
+            raise InputError("bench", "expected at least one [bench.PAIR] table (the "
+                             "bench values calibration starts from)")
         bench = {}
         for pair, v in bench_d.items():
             parts = pair.split("-")
-            if len(parts) != 2 or any(p not in materials for p in parts) or particle not in parts:
+            unknown = [p for p in parts if p not in materials]
+            if len(parts) != 2 or unknown or particle not in parts:
+                why = (f"{unknown[0]!r} is not among the materials "
+                       f"({', '.join(materials)}); " if unknown and len(parts) == 2 else "")
                 raise InputError(
                     f"bench.{pair}",
-                    f"a pair is PARTICLE-MATERIAL of known materials (e.g. {particle}-steel)",
+                    f"{why}a pair is PARTICLE-MATERIAL of known materials (e.g. "
+                    f"{particle}-steel)",
                 )
             bench[pair] = BenchPair.from_dict(pair, v, f"bench.{pair}")
 
@@ -795,7 +841,13 @@ def load_study(path: str | Path | None = None) -> Study:
         p = Path(path)
         if not p.is_file():
             raise InputError("STUDY", f"no such study file: {p}")
-        text = p.read_text("utf-8")
+        try:
+            text = p.read_text("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError("STUDY", f"{p} is not a UTF-8 text file (byte {exc.start}): a "
+                             "study file is TOML") from None
+        except OSError as exc:
+            raise InputError("STUDY", f"cannot read {p}: {exc.strerror or exc}") from None
         where = str(p)
     try:
         data = tomllib.loads(text)

@@ -23,23 +23,83 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+#: arguments the campaign itself gives every run; a study's options cannot set them
+RESERVED = ("plate", "n_grains", "seed", "pairs", "shear_modulus", "progress", "out_dir")
+
 
 @dataclass(frozen=True)
 class VirtualTest:
-    """A registered virtual test: its function and the version that enters run hashes."""
+    """A registered virtual test: its function, the version that enters run hashes, and
+    optionally ``check(options, where)``, which raises InputError for a bad option
+    before any run (by default the options are checked against ``fn``'s parameters)."""
 
     name: str
     fn: Callable[..., Any]
     version: Callable[[], str] | str
+    check: Callable[[dict, str], None] | None = None
 
     def engine_version(self) -> str:
         return self.version() if callable(self.version) else str(self.version)
+
+    def check_options(self, options: dict, where: str = "virtual_test.options") -> None:
+        """Raise InputError naming ``where.KEY`` for an option this test cannot take."""
+        from demcal.errors import InputError
+
+        for k in options:
+            if k in RESERVED:
+                raise InputError(f"{where}.{k}", f"set by the campaign for every run "
+                                 f"({', '.join(RESERVED)} are not options)")
+        if self.check is not None:
+            self.check(options, where)
+        else:
+            check_against_signature(self.fn, options, where)
+
+
+def check_against_signature(fn, options: dict, where: str, exclude=()) -> None:
+    """Every option must be a parameter of ``fn`` but ``exclude`` (anything goes if it
+    takes ``**kw``)."""
+    from demcal.errors import InputError
+
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    names = [n for n, p in params.items() if p.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        and n not in RESERVED and n not in exclude]
+    for k in options:
+        if k not in names:
+            raise InputError(f"{where}.{k}", f"not an option of this virtual test; "
+                             f"accepted: {', '.join(names)}")
 
 
 def _repose(**kw):
     from demcal.virtual.repose import run_repose
 
     return run_repose(**kw)
+
+
+def _check_repose(options: dict, where: str) -> None:
+    """The funnel test's options, checked as run_repose will take them."""
+    from demcal.errors import InputError, check_range
+    from demcal.virtual.repose import SETTLE_MODES, run_repose
+
+    # geometry and grain are objects, which a study file cannot hold
+    check_against_signature(run_repose, options, where, exclude=("geometry", "grain"))
+    positive = ("t_end", "ke_per_grain", "dt", "chunk")
+    counts = ("n_templates", "threads")
+    for k, v in options.items():
+        f = f"{where}.{k}"
+        if k in positive:
+            check_range(f, v, 0.0, lo_open=True, finite=True)
+        elif k in counts and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise InputError(f, f"expected an integer >= 1, got {v!r}")
+        elif k == "settle" and v not in SETTLE_MODES:
+            raise InputError(f, f"expected one of {', '.join(SETTLE_MODES)}, got {v!r}")
+        elif k == "rolling_model" and not isinstance(v, str):
+            raise InputError(f, f"expected the name of a rolling model, got {v!r}")
 
 
 #: packages whose code decides a pile's angle: their source enters the engine version
@@ -72,13 +132,14 @@ def _demcal_version() -> str:
 
 
 REGISTRY: dict[str, VirtualTest] = {
-    "repose": VirtualTest("repose", _repose, _demcal_version),
+    "repose": VirtualTest("repose", _repose, _demcal_version, _check_repose),
 }
 
 
-def register(name: str, fn: Callable[..., Any], version: str = "0") -> None:
-    """Register (or replace) a virtual test under ``name``."""
-    REGISTRY[name] = VirtualTest(name, fn, version)
+def register(name: str, fn: Callable[..., Any], version: str = "0",
+             check: Callable[[dict, str], None] | None = None) -> None:
+    """Register (or replace) a virtual test under ``name`` (``check``: see VirtualTest)."""
+    REGISTRY[name] = VirtualTest(name, fn, version, check)
 
 
 def get_test(name: str) -> VirtualTest:

@@ -99,6 +99,7 @@ class Campaign:
         self.base_study = self.study
         self.study, self.preset_obj = apply_preset(self.study, self.preset)
         self.test = get_test(self.study.virtual_test.name)
+        self.test.check_options(self.study.virtual_test.options)  # before any run
         self.engine_version = self.test.engine_version()
         self.out_dir = Path(self.out_dir)
         self.progress = Progress(

@@ -93,7 +93,9 @@ def main(argv: list[str]) -> int:
     run_study, preset = apply_preset(study, args.preset)
     from demcal.campaign.tasks import get_test
 
-    get_test(run_study.virtual_test.name)
+    get_test(run_study.virtual_test.name).check_options(
+        run_study.virtual_test.options,
+        f"virtual_test.options (with preset {preset.name})")
     out = Path(args.out or f"demcal-out/{study.name}-{preset.name}")
     store_path = Path(args.store) if args.store else out / "campaign.sqlite"
     command = shlex.join(["demcal", "calibrate", *argv])
