@@ -63,22 +63,25 @@ def pair_name(a: str, b: str) -> str:
 def parse_override(text: str) -> tuple[str, str, float]:
     """Parse ``PAIR.PROPERTY=VALUE`` (e.g. ``wheat-steel.restitution=0.45``).
 
-    Raises :class:`demcal.errors.InputError` listing the valid pairs and properties.
+    Raises :class:`demcal.errors.InputError` listing the valid pairs and properties, or
+    naming ``PAIR.PROPERTY`` and its accepted range (restitution in (0, 1], friction
+    coefficients in [0, inf); NaN and infinities refused).
     """
-    from demcal.errors import InputError
+    from demcal.errors import InputError, check_range
 
+    text = str(text)
     if "=" not in text or "." not in text.split("=", 1)[0]:
         raise InputError("--set", f"expected PAIR.PROPERTY=VALUE, got {text!r}")
     key, value = text.split("=", 1)
-    pair, prop = key.rsplit(".", 1)
+    pair, prop = key.strip().rsplit(".", 1)
     if pair not in PAIRS:
         raise InputError("--set", f"unknown pair {pair!r}; valid pairs: {', '.join(PAIRS)}")
     if prop not in PAIR_PROPERTIES:
         raise InputError(
             "--set", f"unknown property {prop!r}; valid properties: {', '.join(PAIR_PROPERTIES)}"
         )
-    try:
-        v = float(value)
-    except ValueError:
-        raise InputError(f"{pair}.{prop}", f"expected a number, got {value!r}") from None
+    if prop == "restitution":
+        v = check_range(f"{pair}.{prop}", value.strip(), 0.0, 1.0, lo_open=True, finite=True)
+    else:
+        v = check_range(f"{pair}.{prop}", value.strip(), 0.0, finite=True)
     return pair, prop, v

@@ -1,4 +1,8 @@
+import math
+
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from demcal.defaults import PAIRS, pair_name, parse_override
 from demcal.errors import InputError, check_range
@@ -36,3 +40,46 @@ def test_check_range_names_field_and_range():
         check_range("restitution", 1.5, 0, 1, lo_open=True)
     with pytest.raises(InputError, match="expected a number"):
         check_range("mu", "x", 0)
+
+
+# --------------------------------------------------------------------------- --set, any text
+RANGES = {"restitution": (0.0, 1.0), "static_friction": (0.0, math.inf),
+          "rolling_friction": (0.0, math.inf)}
+KEYS = st.one_of(st.sampled_from([f"{p}.{q}" for p in PAIRS for q in RANGES]),
+                 st.text(max_size=20))
+VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["nan", "NaN", "inf", "-inf", "Infinity", "1e400", "-0", "0", "1",
+                     "1.0000001", " 0.5 ", "0x10", "1_0", "", "true", "0.5.5", "½"]),
+    st.text(max_size=8),
+)
+
+
+@given(key=KEYS, value=VALUES, sep=st.sampled_from(["=", "==", ":", ""]))
+def test_property_any_override_is_parsed_in_range_or_refused_by_name(key, value, sep):
+    text = f"{key}{sep}{value}"
+    try:
+        pair, prop, v = parse_override(text)
+    except InputError as e:
+        if e.field != "--set":  # the pair and property were fine: the value was not
+            assert e.field == key.strip() and e.field.rsplit(".", 1)[1] in RANGES
+            assert "accepted range" in e.reason or "expected a number" in e.reason, str(e)
+        return
+    lo, hi = RANGES[prop]
+    assert math.isfinite(v) and lo <= v <= hi and (prop != "restitution" or v > 0)
+
+
+@pytest.mark.parametrize("value, text", [
+    ("nan", "expected a number in the accepted range (0, 1], got NaN"),
+    ("inf", "expected a finite number in the accepted range (0, 1], got inf"),
+    ("1e400", "expected a finite number in the accepted range (0, 1], got inf"),
+    ("1.5", "1.5 is outside the accepted range (0, 1]"),
+    ("0", "0 is outside the accepted range (0, 1]"),
+])
+def test_an_override_out_of_range_names_the_pair_property_and_range(value, text):
+    with pytest.raises(InputError) as e:
+        parse_override(f"wheat-steel.restitution={value}")
+    assert e.value.field == "wheat-steel.restitution" and e.value.reason == text
+    with pytest.raises(InputError, match=r"wheat-wheat.rolling_friction: -0.1 is outside "
+                                         r"the accepted range \[0, inf\)"):
+        parse_override("wheat-wheat.rolling_friction=-0.1")

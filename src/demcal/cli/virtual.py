@@ -21,15 +21,28 @@ import json
 import sys
 
 
+def _finite(text: str) -> float:
+    """argparse type: a finite number (``--t-end inf`` would run for ever)."""
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
 def _common(p: argparse.ArgumentParser, plate_default="steel") -> None:
     p.add_argument("--plate", default=plate_default, choices=("steel", "rubber", "wheat"),
                    help="plate material (wheat: the wheat-wheat pair)")
     p.add_argument("--set", dest="sets", action="append", default=[],
                    metavar="PAIR.PROPERTY=VALUE",
                    help="override a pair coefficient, e.g. wheat-steel.restitution=0.45")
-    p.add_argument("--shear-modulus", type=float, default=None,
+    p.add_argument("--shear-modulus", type=_finite, default=None,
                    help="wheat shear modulus for the simulation [Pa] (default 1e7)")
-    p.add_argument("--dt", type=float, default=None, help="time step [s] (default: engine's)")
+    p.add_argument("--dt", type=_finite, default=None, help="time step [s] (default: engine's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -58,51 +71,51 @@ def main(argv: list[str]) -> int:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--settle", choices=("time", "energy"), default="time",
                    help="time: run to --t-end; energy: stop once settled (KE gate)")
-    r.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2.0)")
-    r.add_argument("--ke-per-grain", type=float, default=1e-11,
+    r.add_argument("--t-end", type=_finite, default=2.0, help="end time [s] (default 2.0)")
+    r.add_argument("--ke-per-grain", type=_finite, default=1e-11,
                    help="kinetic-energy gate per grain [J] (default 1e-11)")
     r.add_argument("--out-dir", help="write pile.png, result.json, final_state.npz here")
     r.add_argument("--threads", type=int, default=None)
     g = r.add_argument_group("funnel geometry (defaults: docs/virtual_lab.md)")
-    g.add_argument("--outlet-diameter-mm", type=float, default=20.0)
-    g.add_argument("--outlet-height-mm", type=float, default=50.0)
-    g.add_argument("--top-diameter-mm", type=float, default=80.0)
-    g.add_argument("--top-height-mm", type=float, default=150.0)
-    g.add_argument("--plate-size-mm", type=float, default=200.0)
-    g.add_argument("--rate", type=float, default=1000.0, help="grains created per second")
+    g.add_argument("--outlet-diameter-mm", type=_finite, default=20.0)
+    g.add_argument("--outlet-height-mm", type=_finite, default=50.0)
+    g.add_argument("--top-diameter-mm", type=_finite, default=80.0)
+    g.add_argument("--top-height-mm", type=_finite, default=150.0)
+    g.add_argument("--plate-size-mm", type=_finite, default=200.0)
+    g.add_argument("--rate", type=_finite, default=1000.0, help="grains created per second")
 
     d = sub.add_parser("drop", help="free-fall restitution test")
     _common(d)
     d.add_argument("--shape", choices=("sphere", "grain", "triad"), default="sphere")
-    d.add_argument("--restitution", type=float, default=None, help="DEM input e of the pair")
-    d.add_argument("--height-mm", type=float, default=200.0)
+    d.add_argument("--restitution", type=_finite, default=None, help="DEM input e of the pair")
+    d.add_argument("--height-mm", type=_finite, default=200.0)
     d.add_argument("--repeats", type=int, default=None)
     d.add_argument("--seed", type=int, default=0)
 
     o = sub.add_parser("roll", help="incline-roll rolling-friction test")
     _common(o)
     o.add_argument("--shape", choices=("sphere", "grain", "triad"), default="sphere")
-    o.add_argument("--rolling-friction", type=float, default=None,
+    o.add_argument("--rolling-friction", type=_finite, default=None,
                    help="DEM input mu_r of the pair")
-    o.add_argument("--incline-deg", type=float, default=15.0)
-    o.add_argument("--slope-mm", type=float, default=20.0)
+    o.add_argument("--incline-deg", type=_finite, default=15.0)
+    o.add_argument("--slope-mm", type=_finite, default=20.0)
 
     s = sub.add_parser("slip", help="inclined-plane slip (static friction) test")
     _common(s)
     s.add_argument("--shape", choices=("sphere", "grain", "triad"), default="grain")
-    s.add_argument("--static-friction", type=float, default=None,
+    s.add_argument("--static-friction", type=_finite, default=None,
                    help="DEM input mu_s of the pair")
     s.add_argument("--grains", type=int, default=5)
     s.add_argument("--slide", type=int, default=3, help="how many must slide (default 3)")
-    s.add_argument("--tilt-rate-deg-s", type=float, default=5.0)
+    s.add_argument("--tilt-rate-deg-s", type=_finite, default=5.0)
     s.add_argument("--seed", type=int, default=0)
 
     v = sub.add_parser("invert", help="DEM input that reproduces a measured bench value")
     _common(v)
     v.add_argument("bench", choices=("drop", "roll", "slip"))
-    v.add_argument("value", type=float, help="measured value (e, mu_r or mu_s)")
+    v.add_argument("value", type=_finite, help="measured value (e, mu_r or mu_s)")
     v.add_argument("--shape", choices=("sphere", "grain", "triad"), default="grain")
-    v.add_argument("--bracket", type=float, nargs=2, default=None, metavar=("LO", "HI"))
+    v.add_argument("--bracket", type=_finite, nargs=2, default=None, metavar=("LO", "HI"))
 
     a = p.parse_args(argv)
     pairs = parse_sets(a.sets)
