@@ -3,6 +3,9 @@
 import json
 import math
 
+from hypothesis import given
+from hypothesis import strategies as st
+
 from demcal.cli.main import main
 
 
@@ -41,3 +44,33 @@ def test_grain_warns_on_bulk_density(capsys):
 def test_alias_names(capsys):
     rc, out, _ = run(capsys, "lab", "static-friction", "--angles", "30", "--json")
     assert rc == 0 and math.isclose(json.loads(out)["mean"], math.tan(math.radians(30)))
+
+
+# --------------------------------------------------------------------------- any text
+@given(text=st.one_of(st.text(max_size=12),
+                      st.lists(st.sampled_from(["30", "nan", "inf", "-inf", "1e400", "95",
+                                                "0", "-3", "abc", "", " 45 "]),
+                               min_size=1, max_size=4).map(",".join)),
+       action=st.sampled_from(["slip", "drop", "roll"]))
+def test_property_any_text_on_the_command_line_is_a_result_or_an_error_naming_the_flag(
+        text, action):
+    import contextlib
+    import io
+
+    args = {"slip": ["--angles", text],
+            "drop": ["--drop", "100", "--rebound", text],
+            "roll": ["--theta", "15", "--slope", text, "--distance", "3"]}[action]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(["lab", action, *args, "--json"])
+        except SystemExit as e:  # argparse: a value that looks like an option
+            rc = e.code
+    if rc == 0:
+        d = json.loads(out.getvalue())
+        assert math.isfinite(d["mean"])
+    else:
+        assert rc == 2 and "Traceback" not in err.getvalue()
+        assert (f"demcal lab: error: {args[-2]}:" in err.getvalue()
+                or "demcal lab: error: --" in err.getvalue()
+                or "usage:" in err.getvalue()), err.getvalue()

@@ -24,24 +24,42 @@ def build_parser():
     r.add_argument("--distance", required=True, help="horizontal roll distances L, same unit")
     g = sub.add_parser("grain", help="true density from 1000-grain mass and sizes")
     g.add_argument("--mass-1000", required=True, help="1000-grain mass(es) [g]")
-    g.add_argument("--length", required=True, type=float, help="[mm]")
-    g.add_argument("--width", required=True, type=float, help="[mm]")
-    g.add_argument("--thickness", required=True, type=float, help="[mm]")
-    g.add_argument("--particle-density", type=float, help="a density to check [kg/m3]")
-    g.add_argument("--bulk-density", type=float, help="bulk density [kg/m3] (for porosity)")
-    g.add_argument("--volume", type=float, help="measured kernel volume [mm3] (else ellipsoid)")
+    g.add_argument("--length", required=True, help="[mm]")
+    g.add_argument("--width", required=True, help="[mm]")
+    g.add_argument("--thickness", required=True, help="[mm]")
+    g.add_argument("--particle-density", help="a density to check [kg/m3]")
+    g.add_argument("--bulk-density", help="bulk density [kg/m3] (for porosity)")
+    g.add_argument("--volume", help="measured kernel volume [mm3] (else ellipsoid)")
     for q, kind in ((s, "slip"), (d, "drop"), (r, "roll"), (g, "grain")):
         q.add_argument("--json", action="store_true")
         q.set_defaults(kind=kind)
     return p
 
 
+#: a reduction's field -> the flag that gave it, so that an error names what was typed
+FLAGS = {"angles_deg": "--angles", "h_drop": "--drop", "h_rebound": "--rebound",
+         "theta_deg": "--theta", "S": "--slope", "L": "--distance",
+         "thousand_grain_mass_g": "--mass-1000", "length_mm": "--length",
+         "width_mm": "--width", "thickness_mm": "--thickness", "volume_mm3": "--volume",
+         "particle_density": "--particle-density", "bulk_density": "--bulk-density"}
+
+
 def main(argv: list[str]) -> int:
+    from demcal.errors import InputError
+
+    try:
+        return _main(argv)
+    except InputError as exc:
+        raise exc.renamed(FLAGS.get(exc.field, exc.field)) from None
+
+
+def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     from demcal import lab
     from demcal.doe.io import parse_list
 
-    nums = lambda text, field: parse_list(text, field, float)
+    # numbers parsed by the reductions, whose errors give each field's accepted range
+    nums = lambda text, field: parse_list(text, field, str)
     if args.kind == "slip":
         res = lab.static_friction(nums(args.angles, "--angles")).to_dict()
         label = "static friction"

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from demcal.errors import InputError
+from demcal.errors import InputError, check_range, range_text
 
 #: below this a cereal "particle density" [kg/m3] looks like a bulk density
 BULK_DENSITY_SUSPECT_BELOW = 1100.0
@@ -50,57 +50,79 @@ def summarize(values, field="values") -> Reduction:
 
     x = _array(values, field)
     n = x.size
-    m = float(x.mean())
+    with np.errstate(over="ignore", invalid="ignore"):
+        m = float(x.mean())
+        sd = float(x.std(ddof=1)) if n >= 2 else float("nan")
+    if not math.isfinite(m) or (n >= 2 and not math.isfinite(sd)):
+        raise InputError(field, "the readings are too large to summarise (their mean or SD "
+                         "overflows a float)")
     if n < 2:
         return Reduction(m, float("nan"), n, None, tuple(map(float, x)))
-    sd = float(x.std(ddof=1))
     half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
     return Reduction(m, sd, n, (m - half, m + half), tuple(map(float, x)))
 
 
-def _array(values, field):
+def _array(values, field, lo=None, hi=None, lo_open=False, hi_open=False, unit=""):
+    """Readings as a flat float array; InputError naming ``field``, the accepted range and
+    the first reading outside it (NaN and infinities are outside every range)."""
+    rng = range_text(lo, hi, lo_open, hi_open) + (f" {unit}" if unit else "")
+    if values is None:
+        raise InputError(field, f"expected numbers in {rng}, got None")
     try:
         x = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
-    except (TypeError, ValueError):
-        raise InputError(field, "readings must be numbers") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(field, f"readings must be numbers in {rng}, got {values!r:.60}"
+                         ) from None
     if x.size == 0:
-        raise InputError(field, "need at least one reading")
-    if not np.all(np.isfinite(x)):
-        raise InputError(field, "readings must be finite")
+        raise InputError(field, f"need at least one reading (a finite number in {rng})")
+    bad = ~np.isfinite(x)
+    if lo is not None:
+        bad |= (x <= lo) if lo_open else (x < lo)
+    if hi is not None:
+        bad |= (x >= hi) if hi_open else (x > hi)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(field, f"every reading must be a finite number in {rng}; reading "
+                         f"{i + 1} is {x[i]:g}")
     return x
+
+
+def _per_reading(a: np.ndarray, field: str, n: int, what: str) -> np.ndarray:
+    """``a`` (one value, or one per ``what`` reading) broadcast to ``n`` readings."""
+    if a.size not in (1, n):
+        raise InputError(field, f"give one value, or one per {what} ({n}); got {a.size}")
+    return np.broadcast_to(a, (n,))
 
 
 def static_friction(angles_deg) -> Reduction:
     """mu_s = tan(theta) from slip angles theta [deg], 0 < theta < 90."""
-    th = _array(angles_deg, "angles_deg")
-    if np.any((th <= 0) | (th >= 90)):
-        raise InputError("angles_deg", "slip angles must lie in (0, 90) deg")
-    return summarize(np.tan(np.radians(th)))
+    th = _array(angles_deg, "angles_deg", 0.0, 90.0, True, True, "deg")
+    return summarize(np.tan(np.radians(th)), "angles_deg")
 
 
 def restitution(h_drop, h_rebound) -> Reduction:
     """e = sqrt(h_rebound / h_drop); ``h_drop`` scalar or one per rebound reading."""
-    hr = _array(h_rebound, "h_rebound")
-    hd = np.broadcast_to(_array(h_drop, "h_drop"), hr.shape)
-    if np.any(hd <= 0) or np.any(hr < 0):
-        raise InputError("h_drop", "drop heights must be > 0 and rebound heights >= 0")
+    hr = _array(h_rebound, "h_rebound", 0.0)
+    hd = _per_reading(_array(h_drop, "h_drop", 0.0, lo_open=True), "h_drop", hr.size,
+                      "rebound height")
     if np.any(hr > hd):
-        raise InputError("h_rebound", "a rebound height exceeds the drop height (e > 1); "
-                         "are the two heights swapped?")
-    return summarize(np.sqrt(hr / hd))
+        i = int(np.flatnonzero(hr > hd)[0])
+        raise InputError("h_rebound", f"reading {i + 1}: the rebound height ({hr[i]:g}) "
+                         f"exceeds the drop height ({hd[i]:g}), so e > 1; accepted: 0 <= "
+                         "rebound <= drop. Are the two heights swapped?")
+    return summarize(np.sqrt(hr / hd), "h_rebound")
 
 
 def rolling_friction(theta_deg, S, L) -> Reduction:
     """mu_r = S sin(theta) / (S cos(theta) + L) per reading; S, L same unit."""
-    L = _array(L, "L")
-    th = np.broadcast_to(_array(theta_deg, "theta_deg"), L.shape)
-    S = np.broadcast_to(_array(S, "S"), L.shape)
-    if np.any((th <= 0) | (th >= 90)):
-        raise InputError("theta_deg", "incline angles must lie in (0, 90) deg")
-    if np.any(S <= 0) or np.any(L < 0):
-        raise InputError("S", "slope length must be > 0 and roll distance L >= 0")
+    L = _array(L, "L", 0.0)
+    th = _per_reading(_array(theta_deg, "theta_deg", 0.0, 90.0, True, True, "deg"),
+                      "theta_deg", L.size, "roll distance")
+    S = _per_reading(_array(S, "S", 0.0, lo_open=True), "S", L.size, "roll distance")
     t = np.radians(th)
-    return summarize(S * np.sin(t) / (S * np.cos(t) + L))
+    with np.errstate(over="ignore"):  # L/S -> inf for huge L or tiny S: mu_r -> 0, exact
+        ratio = L / S
+    return summarize(np.sin(t) / (np.cos(t) + ratio), "L")
 
 
 @dataclass
@@ -147,18 +169,39 @@ def grain_figures(thousand_grain_mass_g, length_mm, width_mm, thickness_mm,
     (:func:`check_particle_density`); ``bulk_density`` [kg/m3] gives the bed porosity
     1 - rho_bulk / rho_true.
     """
-    m = _array(thousand_grain_mass_g, "thousand_grain_mass_g")
-    dims = [float(_array(v, n)[0]) for v, n in
-            ((length_mm, "length_mm"), (width_mm, "width_mm"), (thickness_mm, "thickness_mm"))]
-    if np.any(m <= 0) or min(dims) <= 0:
-        raise InputError("grain", "masses and sizes must be > 0")
+    m = _array(thousand_grain_mass_g, "thousand_grain_mass_g", 0.0, lo_open=True, unit="g")
+    dims = []
+    for v, n in ((length_mm, "length_mm"), (width_mm, "width_mm"),
+                 (thickness_mm, "thickness_mm")):
+        a = _array(v, n, 0.0, lo_open=True, unit="mm")
+        if a.size != 1:
+            raise InputError(n, f"expected one mean size, got {a.size} values")
+        dims.append(float(a[0]))
     if volume_mm3 is None:
-        vol = math.pi / 6 * dims[0] * dims[1] * dims[2] * 1e-9
+        with np.errstate(over="ignore", under="ignore"):
+            vol = math.pi / 6 * dims[0] * dims[1] * dims[2] * 1e-9
+        where = "length_mm"
     else:
-        vol = float(_array(volume_mm3, "volume_mm3")[0]) * 1e-9
-        if vol <= 0:
-            raise InputError("volume_mm3", "must be > 0")
-    rho = summarize(m * 1e-3 / 1000 / vol)
+        a = _array(volume_mm3, "volume_mm3", 0.0, lo_open=True, unit="mm3")
+        if a.size != 1:
+            raise InputError("volume_mm3", f"expected one volume, got {a.size} values")
+        vol = float(a[0]) * 1e-9
+        where = "volume_mm3"
+    if not 0.0 < vol < math.inf:
+        raise InputError(where, f"the kernel volume comes out as {vol:g} m3: the sizes are "
+                         "beyond floating-point range")
+    if particle_density is not None:
+        particle_density = check_range("particle_density", particle_density, 0.0,
+                                       lo_open=True, finite=True)
+    if bulk_density is not None:
+        bulk_density = check_range("bulk_density", bulk_density, 0.0, lo_open=True,
+                                   finite=True)
+    with np.errstate(over="ignore", under="ignore"):
+        per = m * 1e-3 / 1000 / vol
+    if not np.all(np.isfinite(per) & (per > 0)):
+        raise InputError("thousand_grain_mass_g", "the true density comes out beyond "
+                         "floating-point range for these masses and sizes")
+    rho = summarize(per, "thousand_grain_mass_g")
     notes = []
     if rho.mean < BULK_DENSITY_SUSPECT_BELOW and volume_mm3 is None:
         notes.append(f"the ellipsoid estimate of the true density, {rho.mean:.0f} kg/m3, is "
@@ -171,6 +214,10 @@ def grain_figures(thousand_grain_mass_g, length_mm, width_mm, thickness_mm,
             notes.append(w)
     por = None
     if bulk_density is not None:
+        if float(bulk_density) > rho.mean:
+            raise InputError("bulk_density", f"{float(bulk_density):g} kg/m3 exceeds the true "
+                             f"density {rho.mean:.4g} kg/m3: a bed cannot be denser than its "
+                             f"kernels (accepted: (0, {rho.mean:.4g}] kg/m3)")
         por = 1 - float(bulk_density) / rho.mean
         if por < 0.25:
             notes.append(f"bulk density {float(bulk_density):g} kg/m3 against the true density "
