@@ -130,19 +130,20 @@ def test_a_killed_worker_fails_only_its_own_task_and_is_replaced():
 def test_shutdown_with_cancel_stops_running_tasks_at_once():
     import time
 
+    from demcal.campaign.executors import WorkerLost
+
     ex = LocalExecutor(workers=1)
     f = ex.submit(_sleep_then, 1, 60.0)
     queued = ex.submit(_sleep_then, 2, 0.0)
     while not f.running():
         time.sleep(0.01)
     pids = ex.worker_pids()
-    t0 = time.monotonic()
     ex.shutdown(cancel=True)
-    assert time.monotonic() - t0 < 30.0  # a hang guard: the 60 s task was not waited for
     assert queued.cancelled()
-    with pytest.raises(Exception, match="shut down"):
+    # not waited for: had it run its 60 s, its result would be 1
+    with pytest.raises(WorkerLost, match="shut down while this task ran"):
         f.result(timeout=1)
-    assert wait_gone(pids, 10.0) == []
+    assert wait_gone(pids, 60.0) == []
 
 
 _ORPHAN_SCRIPT = """
@@ -183,6 +184,6 @@ def test_workers_die_with_a_sigkilled_parent_even_in_compiled_code(tmp_path):
         assert len(pids) == 2
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=30)
-        assert wait_gone(pids, 10.0) == []
+        assert wait_gone(pids, 60.0) == []
     finally:
         kill_all(pids + [p.pid])

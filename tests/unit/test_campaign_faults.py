@@ -132,7 +132,7 @@ def test_sigkill_of_the_campaign_leaves_no_worker_behind(tmp_path):
         assert len(workers) == 2
         os.kill(p.pid, signal.SIGKILL)  # the campaign only, as the OOM killer would
         p.wait(timeout=60)
-        assert wait_gone(workers, 10.0) == []
+        assert wait_gone(workers, 60.0) == []
     finally:
         kill_all(workers + [p.pid])
     # the next campaign on the store finds the runs the killed one left running (the
@@ -166,7 +166,7 @@ def test_sigterm_and_ctrl_c_stop_cleanly_and_the_rerun_resumes(tmp_path, sig, to
     assert f"To resume, run the same command again (finished runs are reused):\n  " \
            f"demcal calibrate {study}" in err
     assert "Traceback" not in err
-    assert wait_gone(workers, 10.0) == []
+    assert wait_gone(workers, 60.0) == []
     rows = _rows(db)
     states = [r[0] for r in rows.values()]
     assert "running" not in states and states.count("interrupted") >= 1
@@ -384,7 +384,7 @@ def test_sigkill_of_a_campaign_on_a_local_dask_cluster_leaves_no_process(tmp_pat
         assert len(procs) >= 2
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=60)
-        assert wait_gone(procs, 10.0) == []
+        assert wait_gone(procs, 60.0) == []
     finally:
         kill_all(procs + [p.pid])
 

@@ -20,8 +20,10 @@ from pathlib import Path
 from demcal.errors import InputError
 
 #: free space a campaign needs on the disk of its output folder and of its store [bytes]:
-#: a quick campaign writes ~2 MB (store ~0.3 MB, report ~1.5 MB with its figures, three
-#: pile pictures); the margin covers faithful campaigns and the SQLite write-ahead log
+#: a quick campaign writes ~3 MB (measured: 1.0 MB on the stand-in test, of which the
+#: store 0.13 MB and the report with its figures 0.7 MB; each validation pile adds its
+#: picture, 0.2 MB, twice with the report's copy, and its final state, 0.13 MB); the
+#: margin covers faithful campaigns and SQLite's write-ahead log
 MIN_FREE_BYTES = 64 * 2**20
 
 _REASONS = {
