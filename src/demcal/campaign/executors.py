@@ -172,9 +172,17 @@ class LocalExecutor:
         self._closing = False
         self._cancel = False
         self.n_lost = 0  # workers that died holding a task
+        self._ready = threading.Event()
+        self._failed: BaseException | None = None
         self._thread = threading.Thread(target=self._dispatch, daemon=True,
                                         name="demcal-local-executor")
         self._thread.start()
+        # wait until every worker has started: this thread then holds no lock (stderr's
+        # included) that a forked worker could inherit locked
+        self._ready.wait()
+        if self._failed is not None:
+            self._thread.join()
+            raise self._failed
 
     # ------------------------------------------------------------------ contract
     def submit(self, fn, *args, **kwargs) -> cf.Future:
@@ -221,7 +229,14 @@ class LocalExecutor:
         # every worker is started from this thread: their parent-death signal fires when
         # it ends, which is when the pool ends
         try:
-            self._slots = [self._spawn() for _ in range(self.workers)]
+            try:
+                for _ in range(self.workers):
+                    self._slots.append(self._spawn())
+            except BaseException as exc:  # e.g. no more processes allowed: the caller's
+                self._failed = exc
+                return
+            finally:
+                self._ready.set()
             while self._step():
                 pass
         finally:
