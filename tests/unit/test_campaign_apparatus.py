@@ -37,6 +37,8 @@ def test_the_shipped_study_carries_a_complete_apparatus(base):
     ("top_height_mm", 30.0, r"virtual_test\.apparatus\.top_height_mm: 30 is outside"),
     ("base", "bowl", r"virtual_test\.apparatus\.base: unknown base 'bowl'; valid: plate, disc"),
     ("insert_speed", float("nan"), r"virtual_test\.apparatus\.insert_speed: expected a number"),
+    ("top_diameter_mm", float("inf"), r"virtual_test\.apparatus\.top_diameter_mm: expected a "
+                                      r"finite number"),
     ("plate_size_mm", [200.0], r"virtual_test\.apparatus\.plate_size_mm: expected a size"),
     ("nozzle_mm", 5.0, r"virtual_test\.apparatus\.nozzle_mm: unknown apparatus field; valid:"),
 ])
@@ -48,11 +50,11 @@ def test_a_bad_apparatus_is_refused_naming_the_field(base, field, value, match):
 
 
 @pytest.mark.parametrize("options,match", [
-    ({"filling": "cubic"}, r"virtual_test\.options\.filling: 'cubic' is not one of: planar"),
+    ({"filling": "cubic"}, r"virtual_test\.options\.filling: expected one of planar, axial"),
     ({"dt_fraction": 0.9}, r"virtual_test\.options\.dt_fraction: 0.9 is outside"),
     ({"rolling_model": "sticky"}, r"virtual_test\.options\.rolling_model:"),
     ({"n_templates": 2.5}, r"virtual_test\.options\.n_templates: expected an integer"),
-    ({"colour": "red"}, r"virtual_test\.options\.colour: unknown option of the repose test"),
+    ({"colour": "red"}, r"virtual_test\.options\.colour: not an option of this virtual test"),
 ])
 def test_bad_repose_options_are_refused_before_any_run(base, options, match):
     with pytest.raises(InputError, match=match):

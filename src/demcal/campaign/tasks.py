@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import os
 import time
 import traceback
@@ -22,23 +23,71 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+#: arguments the campaign itself gives every run; a study's options cannot set them
+RESERVED = ("plate", "n_grains", "seed", "pairs", "shear_modulus", "progress", "out_dir",
+            "apparatus")
+
 
 @dataclass(frozen=True)
 class VirtualTest:
-    """A registered virtual test: its function and the version that enters run hashes."""
+    """A registered virtual test: its function, the version that enters run hashes, and
+    optionally ``check(options, where)``, which raises InputError for a bad option
+    before any run (by default the options are checked against ``fn``'s parameters)."""
 
     name: str
     fn: Callable[..., Any]
     version: Callable[[], str] | str
+    check: Callable[[dict, str], None] | None = None
 
     def engine_version(self) -> str:
         return self.version() if callable(self.version) else str(self.version)
+
+    def check_options(self, options: dict, where: str = "virtual_test.options") -> None:
+        """Raise InputError naming ``where.KEY`` for an option this test cannot take."""
+        from demcal.errors import InputError
+
+        for k in options:
+            if k in RESERVED:
+                raise InputError(f"{where}.{k}", f"set by the campaign for every run "
+                                 f"({', '.join(RESERVED)} are not options)")
+        if self.check is not None:
+            self.check(options, where)
+        else:
+            check_against_signature(self.fn, options, where)
+
+
+def check_against_signature(fn, options: dict, where: str, exclude=()) -> None:
+    """Every option must be a parameter of ``fn`` but ``exclude`` (anything goes if it
+    takes ``**kw``)."""
+    from demcal.errors import InputError
+
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    names = [n for n, p in params.items() if p.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        and n not in RESERVED and n not in exclude]
+    for k in options:
+        if k not in names:
+            raise InputError(f"{where}.{k}", f"not an option of this virtual test; "
+                             f"accepted: {', '.join(names)}")
 
 
 def _repose(**kw):
     from demcal.virtual.repose import run_repose
 
     return run_repose(**kw)
+
+
+def _check_repose(options: dict, where: str) -> None:
+    """The funnel test's options, checked as run_repose will take them
+    (:func:`demcal.virtual.repose.check_options`: names, choices and ranges)."""
+    from demcal.virtual.repose import check_options
+
+    check_options(options, where)
 
 
 #: packages whose code decides a pile's angle: their source enters the engine version
@@ -71,13 +120,14 @@ def _demcal_version() -> str:
 
 
 REGISTRY: dict[str, VirtualTest] = {
-    "repose": VirtualTest("repose", _repose, _demcal_version),
+    "repose": VirtualTest("repose", _repose, _demcal_version, _check_repose),
 }
 
 
-def register(name: str, fn: Callable[..., Any], version: str = "0") -> None:
-    """Register (or replace) a virtual test under ``name``."""
-    REGISTRY[name] = VirtualTest(name, fn, version)
+def register(name: str, fn: Callable[..., Any], version: str = "0",
+             check: Callable[[dict, str], None] | None = None) -> None:
+    """Register (or replace) a virtual test under ``name`` (``check``: see VirtualTest)."""
+    REGISTRY[name] = VirtualTest(name, fn, version, check)
 
 
 def get_test(name: str) -> VirtualTest:
@@ -172,13 +222,37 @@ def _plain(x):
     return str(x)
 
 
+#: fields of a result that a sound simulation always has finite (NaN angles are allowed:
+#: a pile too flat to measure says so in its note)
+MUST_BE_FINITE = ("kinetic_energy_j", "simulated_s", "n_grains", "dt_s")
+
+
+def unstable(d: dict) -> str | None:
+    """Why a test's result shows a simulation gone wrong, or None.
+
+    The engine stops a run whose overlaps exceed its limit or whose bodies leave the
+    domain or turn NaN (``SimulationError``, the run fails with its text); this is the
+    wrapper's second look: an infinite number anywhere in the result, or a non-finite
+    kinetic energy, time, grain count or time step (:data:`MUST_BE_FINITE`).
+    """
+    for k in MUST_BE_FINITE:
+        v = d.get(k)
+        if isinstance(v, float) and not math.isfinite(v):
+            return f"{k} is {v!r}"
+    for k, v in d.items():
+        if isinstance(v, float) and math.isinf(v):
+            return f"{k} is {v!r}"
+    return None
+
+
 def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None = None,
                 out_dir: str | None = None) -> dict:
     """Run one simulation in a worker; never raises (failures come back as text).
 
     Returns ``{"status": "done"|"failed", "responses": dict|None, "error": str|None,
     "wall_s": float, "host": str, "pid": int}``. The worker computes only; the main
-    process writes the store.
+    process writes the store. A result that :func:`unstable` rejects is failed, its
+    responses kept for the record.
     """
     t0 = time.perf_counter()
     kw = dict(kwargs)
@@ -189,8 +263,10 @@ def execute_run(fn: Callable[..., Any], kwargs: dict, progress_path: str | None 
         kw["out_dir"] = out_dir
     try:
         res = fn(**kw)
-        d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
-        out = {"status": "done", "responses": _plain(d), "error": None}
+        d = _plain(res.to_dict() if hasattr(res, "to_dict") else dict(res))
+        bad = unstable(d)
+        out = ({"status": "done", "responses": d, "error": None} if bad is None else
+               {"status": "failed", "responses": d, "error": f"unstable simulation: {bad}"})
     except Exception as exc:  # kept with its text in the store, retried next invocation
         out = {
             "status": "failed",

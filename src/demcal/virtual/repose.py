@@ -99,7 +99,7 @@ class FunnelGeometry:
             lo = None if lo is None else lo * f
             hi = None if hi is None else hi * f
             return check_range(name, value * f if isinstance(value, (int, float)) else value,
-                               lo, hi, **kw) / f
+                               lo, hi, finite=True, **kw) / f
 
         # a 7 mm grain cannot leave through an opening under 8 mm
         chk("outlet_diameter", self.outlet_diameter, 0.008, 0.5)
@@ -152,22 +152,28 @@ def apparatus_from_dict(d: dict | None, where: str = "apparatus") -> FunnelGeome
     if unknown:
         raise InputError(f"{where}.{unknown[0]}", "unknown apparatus field; valid: "
                          f"{', '.join(APPARATUS_KEYS)}")
+    def number(field, v):
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise InputError(field, f"expected a number, got {v!r:.60}")
+        return check_range(field, v, finite=True)
+
     kw = {}
     for k, v in d.items():
         name = k[:-3] if k.endswith("_mm") else k
+        f = f"{where}.{k}"
         if k == "plate_size_mm":
-            vals = [v, v] if isinstance(v, int | float) else list(v)
+            vals = v if isinstance(v, list) else [v, v]
             if len(vals) != 2:
-                raise InputError(f"{where}.{k}", f"expected a size or [x, y], got {v!r}")
-            kw[name] = tuple(check_range(f"{where}.{k}", x) * 1e-3 for x in vals)
+                raise InputError(f, f"expected a size or [x, y], got {v!r:.60}")
+            kw[name] = tuple(number(f, x) * 1e-3 for x in vals)
         elif k.endswith("_mm"):
-            kw[name] = check_range(f"{where}.{k}", v) * 1e-3
+            kw[name] = number(f, v) * 1e-3
         elif k in ("base", "funnel_material"):
             if not isinstance(v, str):
-                raise InputError(f"{where}.{k}", f"expected a name, got {v!r}")
+                raise InputError(f, f"expected a name, got {v!r:.60}")
             kw[name] = v
         else:
-            kw[name] = check_range(f"{where}.{k}", v)
+            kw[name] = number(f, v)
     return replace(FunnelGeometry(), **kw).checked(prefix=f"{where}.", mm=True)
 
 
@@ -185,7 +191,7 @@ def apparatus_to_dict(geo: FunnelGeometry) -> dict:
 
 #: options of :func:`run_repose` a study file may set (``[virtual_test.options]``)
 OPTION_KEYS = ("settle", "t_end", "ke_per_grain", "dt", "dt_fraction", "n_templates",
-               "rolling_model", "filling", "chunk")
+               "rolling_model", "filling", "chunk", "threads")
 
 
 def check_options(options: dict | None, where: str = "options") -> dict:
@@ -198,23 +204,23 @@ def check_options(options: dict | None, where: str = "options") -> dict:
     for k, v in out.items():
         f = f"{where}.{k}"
         if k not in OPTION_KEYS:
-            raise InputError(f, f"unknown option of the repose test; valid: "
+            raise InputError(f, f"not an option of this virtual test; accepted: "
                              f"{', '.join(OPTION_KEYS)}")
         choices = {"settle": SETTLE_MODES, "rolling_model": ROLLING_MODELS,
                    "filling": FILLINGS}.get(k)
         if choices is not None:
             if v not in choices:
-                raise InputError(f, f"{v!r} is not one of: {', '.join(choices)}")
-        elif k == "n_templates":
+                raise InputError(f, f"expected one of {', '.join(choices)}, got {v!r:.60}")
+        elif k in ("n_templates", "threads"):
             if isinstance(v, bool) or not isinstance(v, int):
-                raise InputError(f, f"expected an integer, got {v!r}")
-            check_range(f, v, 1, 1000)
+                raise InputError(f, f"expected an integer, got {v!r:.60}")
+            check_range(f, v, 1, 1000, finite=True)
         else:
             hi = {"t_end": 100.0, "ke_per_grain": 1e-3, "dt": 1e-3, "dt_fraction": 0.4,
                   "chunk": 1.0}[k]
             if isinstance(v, bool):
                 raise InputError(f, f"expected a number, got {v!r}")
-            check_range(f, v, 0.0, hi, lo_open=True)
+            check_range(f, v, 0.0, hi, lo_open=True, finite=True)
     return out
 
 
