@@ -36,7 +36,8 @@ def test_the_shipped_study_carries_a_complete_apparatus(base):
                                 r"the accepted range \[8, 500\]"),
     ("top_height_mm", 30.0, r"virtual_test\.apparatus\.top_height_mm: 30 is outside"),
     ("base", "bowl", r"virtual_test\.apparatus\.base: unknown base 'bowl'; valid: plate, disc"),
-    ("insert_speed", float("nan"), r"virtual_test\.apparatus\.insert_speed: expected a number"),
+    ("insert_speed", float("nan"), r"virtual_test\.apparatus\.insert_speed: expected a finite "
+                                   r"number, got nan"),
     ("top_diameter_mm", float("inf"), r"virtual_test\.apparatus\.top_diameter_mm: expected a "
                                       r"finite number"),
     ("plate_size_mm", [200.0], r"virtual_test\.apparatus\.plate_size_mm: expected a size"),

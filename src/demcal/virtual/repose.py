@@ -33,6 +33,7 @@ and seeded generators).
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -87,15 +88,17 @@ class FunnelGeometry:
         when ``mm`` (a study file), or as the command-line option when ``cli``
         (``--outlet-diameter-mm``, ``--grains``)."""
 
-        def label(attr):
+        def label(attr, index=None):
             name = f"{attr}_mm" if (mm or cli) and attr in LENGTH_FIELDS else attr
+            if index is not None and not cli:
+                name = f"{name}[{index}]"
             if cli:
                 return "--" + {"total": "grains"}.get(name, name).replace("_", "-")
             return f"{prefix}{name}"
 
-        def chk(attr, value, lo=None, hi=None, **kw):
+        def chk(attr, value, lo=None, hi=None, index=None, **kw):
             f = 1e3 if (mm or cli) and attr in LENGTH_FIELDS else 1.0
-            name = label(attr)
+            name = label(attr, index)
             lo = None if lo is None else lo * f
             hi = None if hi is None else hi * f
             return check_range(name, value * f if isinstance(value, (int, float)) else value,
@@ -112,8 +115,8 @@ class FunnelGeometry:
         if len(tuple(self.plate_size)) != 2:
             raise InputError(label("plate_size"),
                              f"expected two sizes (x, y), got {self.plate_size!r}")
-        for v in self.plate_size:
-            chk("plate_size", v, 0.02, 1.0)
+        for i, v in enumerate(self.plate_size):
+            chk("plate_size", v, 0.02, 1.0, index=i)
         chk("base_diameter", self.base_diameter, 0.02, 1.0)
         chk("factory_height", self.factory_height, 0.0, 0.1, lo_open=True)
         chk("factory_fill", self.factory_fill, 0.0, 1.0, lo_open=True)
@@ -153,9 +156,12 @@ def apparatus_from_dict(d: dict | None, where: str = "apparatus") -> FunnelGeome
         raise InputError(f"{where}.{unknown[0]}", "unknown apparatus field; valid: "
                          f"{', '.join(APPARATUS_KEYS)}")
     def number(field, v):
+        # type and finiteness here; the ranges in FunnelGeometry.checked
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise InputError(field, f"expected a number, got {v!r:.60}")
-        return check_range(field, v, finite=True)
+        if not math.isfinite(v):
+            raise InputError(field, f"expected a finite number, got {v}")
+        return float(v)
 
     kw = {}
     for k, v in d.items():
@@ -165,7 +171,7 @@ def apparatus_from_dict(d: dict | None, where: str = "apparatus") -> FunnelGeome
             vals = v if isinstance(v, list) else [v, v]
             if len(vals) != 2:
                 raise InputError(f, f"expected a size or [x, y], got {v!r:.60}")
-            kw[name] = tuple(number(f, x) * 1e-3 for x in vals)
+            kw[name] = tuple(number(f"{f}[{i}]", x) * 1e-3 for i, x in enumerate(vals))
         elif k.endswith("_mm"):
             kw[name] = number(f, v) * 1e-3
         elif k in ("base", "funnel_material"):
