@@ -27,7 +27,7 @@ def _grain():
 def _world_spheres(bodies, templates):
     pos, rad = [], []
     for tid, p, q, _ in bodies:
-        c, r = templates[tid] if not isinstance(tid, tuple) else tid
+        c, r = templates[tid]
         w, x, y, z = q
         rot = np.array(
             [
@@ -122,23 +122,41 @@ def test_existing_spheres_and_floor_avoided():
     assert np.all(pos[:, 2] >= 0.003 + 0.002 - 1e-12)
 
 
-def test_sampler_specs_and_regions():
+def test_sampler_draws_template_ids_of_a_size_distribution():
+    """A sampler returns template ids: one template per size class, drawn with the class
+    weights. Seeded proposals repeat; a real simulation inserts both sizes; a sampler
+    that returns anything but an id (once documented: a body-frame spec) is refused."""
+    sizes = [(np.zeros((1, 3)), np.array([r])) for r in (1e-3, 2e-3)]
+
     def sampler(rng):
-        r = rng.uniform(0.001, 0.002)
-        return (np.zeros((1, 3)), np.array([r]))
+        return int(rng.choice(2, p=[0.7, 0.3]))
 
     region = DiscRegion((0, 0, 1.0), (0, 0, 1), 0.05)
     f = Factory(region, 100, 10, sampler=sampler, random_orientation=False, seed=2)
-    got = f.propose(10)
-    assert len(got) == 10
-    for spec, p, q, _ in got:
-        assert isinstance(spec, tuple)
+    got = f.propose(10, templates=sizes)
+    assert len(got) == 10 and {tid for tid, *_ in got} == {0, 1}
+    for tid, p, q, _ in got:
         assert p[2] == pytest.approx(1.0)
-        assert math.hypot(p[0], p[1]) <= 0.05 - spec[1][0] + 1e-12
+        assert math.hypot(p[0], p[1]) <= 0.05 - sizes[tid][1][0] + 1e-12
         np.testing.assert_array_equal(q, [1, 0, 0, 0])
-    # same seed, same bodies
-    again = Factory(region, 100, 10, sampler=sampler, random_orientation=False, seed=2).propose(10)
-    np.testing.assert_array_equal(got[3][1], again[3][1])
+    again = Factory(region, 100, 10, sampler=sampler, random_orientation=False, seed=2)
+    np.testing.assert_array_equal(got[3][1], again.propose(10, templates=sizes)[3][1])
+
+    from demcal.dem import Material, ModelBuilder, Simulation
+
+    b = ModelBuilder(gravity=(0, 0, 0))
+    b.add_material(Material("wheat", 1e7, 0.29, 1350))
+    ids = [b.add_sphere_template(r, "wheat") for r in (1e-3, 2e-3)]
+    b.add_factory(Factory(BoxRegion((-0.02, -0.02, 0), (0.02, 0.02, 0.02)), 1000, 20,
+                          sampler=lambda rng: ids[int(rng.integers(2))], seed=1))
+    sim = Simulation(b.finalize(), threads=1)
+    sim.run(0.035)  # inserted at t = 0, 0.01, 0.02, 0.03 (20 due by 0.02)
+    assert sim.state.n_bodies == 20
+    assert set(np.unique(sim.state.sphere_radius)) == {1e-3, 2e-3}
+
+    spec = Factory(region, 100, 10, sampler=lambda rng: sizes[0])
+    with pytest.raises(InputError, match="template id"):
+        spec.propose(1, templates=sizes)
 
 
 def test_insert_glue_with_a_fake_sim():

@@ -9,16 +9,18 @@
 The factory is independent of the engine's internals: :meth:`Factory.propose` takes
 plain arrays (existing sphere centres and radii, compiled walls, body-frame templates)
 and returns new bodies; :meth:`Factory.insert` is the glue the engine calls between
-compiled chunks (see the glue note in ``docs/ARCHITECTURE.md``).
+compiled chunks (see ``docs/engine.md``).
 
 A proposal draws a position uniformly in the region (shrunk by the body's bounding
 radius, so the whole body is inside), an orientation uniform on SO(3) (K. Shoemake's
-quaternion from three uniforms, Graphics Gems III, 1992) and a template from the list
-or the sampler; it is rejected when one of its spheres overlaps an existing sphere
-(looked up in a cell hash of the spheres near the region), a body accepted earlier in
-the same batch, or a wall (closest-point laws of :mod:`demcal.dem._geometry`). Each body
-gets at most ``max_tries`` proposals per call; when the region is full the factory falls
-behind schedule (and catches up in later calls) instead of inserting overlaps.
+quaternion from three uniforms, Graphics Gems III, 1992) and a template id from the
+list or the sampler (a size distribution: register one template per size class with
+the builder, and let the sampler draw their ids with the class weights); it is
+rejected when one of its spheres overlaps an existing sphere (looked up in a cell hash
+of the spheres near the region), a body accepted earlier in the same batch, or a wall
+(closest-point laws of :mod:`demcal.dem._geometry`). Each body gets at most
+``max_tries`` proposals per call; when the region is full the factory falls behind
+schedule (and catches up in later calls) instead of inserting overlaps.
 """
 
 from __future__ import annotations
@@ -222,8 +224,8 @@ class Factory:
     total : int (>= 0)
     templates : sequence of int, optional
         Template ids drawn uniformly (the builder's ``add_template`` ids).
-    sampler : callable(rng) -> int or (centres (k, 3), radii (k,)), optional
-        Draws one body: a template id or a body-frame spec (a size distribution).
+    sampler : callable(rng) -> int, optional
+        Draws the template id of one body (e.g. ``rng.choice(ids, p=weights)``).
     velocity : (3,) [m/s]
         Initial velocity of every inserted body.
     random_orientation : bool
@@ -269,7 +271,7 @@ class Factory:
             if not templates or min(templates) < 0:
                 raise InputError("templates", "expected a non-empty list of template ids >= 0")
         if sampler is not None and not callable(sampler):
-            raise InputError("sampler", "expected a callable(rng) -> template id or spec")
+            raise InputError("sampler", "expected a callable(rng) -> template id")
         self.templates = templates
         self.sampler = sampler
         self.velocity = _vec3("velocity", velocity)
@@ -297,15 +299,10 @@ class Factory:
     def _draw(self, rng):
         if self.templates is not None:
             return self.templates[int(rng.integers(len(self.templates)))]
-        spec = self.sampler(rng)
-        if isinstance(spec, int | np.integer):
-            return int(spec)
-        centres, radii = spec
-        c = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
-        r = np.asarray(radii, dtype=np.float64).reshape(-1)
-        if len(c) != len(r) or len(r) == 0 or np.any(r <= 0):
-            raise InputError("sampler", "spec must be (centres (k, 3), radii (k,) > 0)")
-        return (c, r)
+        tid = self.sampler(rng)
+        if not isinstance(tid, int | np.integer) or int(tid) < 0:
+            raise InputError("sampler", f"must return a template id (int >= 0), got {tid!r}")
+        return int(tid)
 
     # --- proposals
     def propose(
@@ -330,8 +327,8 @@ class Factory:
 
         Returns
         -------
-        list of (template_id or (centres, radii) spec, position (3,), quat (4,) w,x,y,z,
-        velocity (3,)); position is the body's centre of mass [m].
+        list of (template id, position (3,), quat (4,) w,x,y,z, velocity (3,)); position
+        is the body's centre of mass [m].
         """
         rng = self.rng if rng_state is None else rng_state
         n = int(n)
@@ -349,8 +346,8 @@ class Factory:
             else np.asarray(existing_sphere_radius, dtype=np.float64).reshape(-1)
         )
         # spheres near the region only, in a cell hash of cell = 2 * largest radius
-        specs = [self._draw(rng) for _ in range(n)]
-        shapes = [self._shape(s, templates) for s in specs]
+        tids = [self._draw(rng) for _ in range(n)]
+        shapes = [self._shape(t, templates) for t in tids]
         body_r = max(float((np.linalg.norm(c, axis=1) + r).max()) for c, r in shapes)
         r_max = max([float(r.max()) for _, r in shapes] + [float(rad.max()) if len(rad) else 0])
         lo, hi = self.region.bounds()
@@ -375,7 +372,7 @@ class Factory:
         out = []
         batch_pos = [np.zeros((0, 3))]
         batch_rad = [np.zeros(0)]
-        for spec, (c_body, r_body) in zip(specs, shapes, strict=True):
+        for tid, (c_body, r_body) in zip(tids, shapes, strict=True):
             margin = float((np.linalg.norm(c_body, axis=1) + r_body).max())
             for _ in range(self.max_tries):
                 p = self.region.sample(rng, 1, margin)[0]
@@ -395,7 +392,7 @@ class Factory:
                 if ok:
                     ok = _clear_of_walls(world, r_body, wk, wg, wgrp, wo, wq, self.gap)
                 if ok:
-                    out.append((spec, p, q, self.velocity.copy()))
+                    out.append((tid, p, q, self.velocity.copy()))
                     batch_pos.append(world)
                     batch_rad.append(r_body)
                     break
@@ -403,12 +400,10 @@ class Factory:
         return out
 
     @staticmethod
-    def _shape(spec, templates):
-        if isinstance(spec, tuple):
-            return spec
-        if spec >= len(templates):
-            raise InputError("templates", f"template id {spec} unknown ({len(templates)} given)")
-        c, r = templates[spec]
+    def _shape(tid, templates):
+        if tid >= len(templates):
+            raise InputError("templates", f"template id {tid} unknown ({len(templates)} given)")
+        c, r = templates[tid]
         return np.asarray(c, dtype=np.float64).reshape(-1, 3), np.asarray(r, np.float64)
 
     # --- engine glue
@@ -435,13 +430,7 @@ class Factory:
         bodies = self.propose(want, None, state.sphere_pos, radius, wa, templates)
         if not bodies:
             return 0
-        ids = []
-        for spec, *_ in bodies:
-            if isinstance(spec, tuple):
-                if not hasattr(sim, "add_template"):
-                    raise InputError("sampler", "this simulation takes template ids only")
-                spec = sim.add_template(*spec)
-            ids.append(spec)
+        ids = [tid for tid, *_ in bodies]
         k = len(bodies)
         sim.add_bodies(
             np.asarray(ids, np.int64),
