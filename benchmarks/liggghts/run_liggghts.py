@@ -334,7 +334,7 @@ def write_funnel_stl(workdir, resolution=96, rings=1):
 
 def _banded_cone(cone, resolution, rings):
     """World triangles of a cone frustum split into ``rings`` bands along the axis."""
-    from demcal.dem.walls import quat_to_matrix
+    from demcal.dem.rotation import quat_to_matrix
 
     a = np.linspace(0.0, 2 * np.pi, resolution, endpoint=False)
     t = np.linspace(0.0, 1.0, rings + 1)

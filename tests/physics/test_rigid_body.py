@@ -69,7 +69,7 @@ def test_free_asymmetric_body_rotation():
     assert tp.inertia[0] < tp.inertia[1] < tp.inertia[2]
     w_body = np.array([20.0, 3000.0, 30.0])  # principal frame [rad/s]
     pq = tp.principal_quat
-    from demcal.dem.model import quat_to_matrix
+    from demcal.dem.rotation import quat_conj, quat_mul, quat_to_matrix
 
     w_world = quat_to_matrix(pq) @ w_body  # body quat = identity (template frame = world)
     b.add_body(t, (0, 0, 0), omega=w_world)
@@ -82,7 +82,6 @@ def test_free_asymmetric_body_rotation():
     assert st.kinetic_energy()[1] == pytest.approx(e0, rel=1e-5)
     q_ref = _euler_reference(tp.inertia, w_body, sim.t)
     q = st.body_quat_principal[0]  # principal frame orientation, started at pq
-    from demcal.dem.model import quat_conj, quat_mul
 
     q_rel = quat_mul(quat_conj(pq), q)  # rotation in the principal frame since t = 0
     ang = 2 * np.arccos(min(1.0, abs(float(np.dot(q_rel, q_ref)))))

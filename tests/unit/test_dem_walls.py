@@ -179,12 +179,12 @@ def test_triangles_and_bounds(tmp_path):
         walls.Mesh.from_stl(tmp_path / "missing.stl")
 
 
-def test_entries_of_wall_material_pairs_and_short_names():
+def test_entries_of_wall_material_pairs():
     entries = [(walls.Plane((0, 0, 0), (0, 0, 1)), 2), (walls.Disc((0, 0, 1), (0, 0, 1), 0.1), 5)]
     cw = walls.compile_walls(entries)
-    assert isinstance(cw, walls.CompiledWalls)
-    assert cw.material.tolist() == [2, 5] and cw.kind is cw.wall_kind
-    assert cw.origin is cw.group_origin and cw.velocity is cw.group_vel
+    assert isinstance(cw, walls.WallArrays)
+    assert cw.wall_material.tolist() == [2, 5] and cw.wall_kind.tolist() == [0, 2]
+    assert cw.n_walls == 2 and cw.n_groups == 2
 
 
 def test_plane_bounds_are_infinite():

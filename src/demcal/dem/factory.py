@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from demcal.dem import _geometry as geo
+from demcal.dem.rotation import quat_to_matrix
 from demcal.errors import InputError, check_range
 
 __all__ = ["Factory", "BoxRegion", "CylinderRegion", "DiscRegion", "random_quaternions"]
@@ -136,17 +137,6 @@ def random_quaternions(rng, n):
             a * np.cos(2 * np.pi * u2),
             b * np.sin(2 * np.pi * u3),
             b * np.cos(2 * np.pi * u3),
-        ]
-    )
-
-
-def _rotation_matrix(q):
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
 
@@ -380,7 +370,7 @@ class Factory:
                     q = random_quaternions(rng, 1)[0]
                 else:
                     q = np.array([1.0, 0.0, 0.0, 0.0])
-                world = p + c_body @ _rotation_matrix(q).T
+                world = p + c_body @ quat_to_matrix(q).T
                 ok = _clear_of_spheres(
                     world, r_body, hpos, hrad, start, order, lo, cell, dims, self.gap
                 )

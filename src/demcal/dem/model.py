@@ -15,6 +15,7 @@ import numpy as np
 
 from demcal.dem import walls as _walls
 from demcal.dem.materials import Material, PairCoefficients, pair_tables
+from demcal.dem.rotation import quat_from_matrix
 from demcal.errors import InputError, check_range
 
 ROLLING_MODELS = {"none": 0, "standard": 1, "rvd": 2, "epsd": 3}
@@ -28,41 +29,6 @@ def _vec(field_name, value, n=3):
     if a.shape != (n,) or not np.all(np.isfinite(a)):
         raise InputError(field_name, f"expected {n} finite numbers, got {value!r}")
     return a
-
-
-def quat_to_matrix(q):
-    """Rotation matrix of the unit quaternion q = (w, x, y, z) (body -> world)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quat_mul(a, b):
-    """Hamilton product a (x) b of (..., 4) arrays (w, x, y, z)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ],
-        axis=-1,
-    )
-
-
-def quat_conj(q):
-    q = np.array(q, dtype=np.float64)
-    q[..., 1:] *= -1.0
-    return q
 
 
 @dataclass
@@ -108,8 +74,6 @@ def make_template(centres, radii, material_index, density) -> Template:
         # a spherical top needs no frame; keep the template frame
         if np.allclose(moments, moments.mean(), rtol=1e-9):
             axes = np.eye(3)
-    from demcal.dem.walls import quat_from_matrix
-
     pq = np.asarray(quat_from_matrix(axes), dtype=np.float64)
     rel = c - com
     local = rel @ axes  # principal-frame coordinates: axes^T rel

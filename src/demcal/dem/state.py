@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from demcal.dem.model import quat_conj, quat_mul, quat_to_matrix
+from demcal.dem.rotation import quat_conj, quat_mul, quat_to_matrix
 
 
 class State:

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from demcal.dem import _geometry as geo
+from demcal.dem.rotation import quat_from_matrix, quat_to_matrix
 from demcal.errors import InputError, check_range
 
 __all__ = [
@@ -44,7 +45,6 @@ __all__ = [
     "Cone",
     "Mesh",
     "WallArrays",
-    "CompiledWalls",
     "compile_walls",
     "advance_wall_poses",
     "wall_point_velocity",
@@ -58,7 +58,7 @@ SIDES = {"both": 0.0, "front": 1.0, "outside": 1.0, "back": -1.0, "inside": -1.0
 MOTION_COLUMNS = 10  # vx vy vz wx wy wz start stop max_angle spare
 
 
-# --- small vector / quaternion helpers (numpy, Python side) --------------------------
+# --- small vector helpers (numpy, Python side) ----------------------------------------
 
 
 def _vec3(field_name, value):
@@ -88,41 +88,6 @@ def _side(field_name, value):
     if v not in (-1.0, 0.0, 1.0):
         raise InputError(field_name, f"expected -1, 0 or +1, got {value!r}")
     return v
-
-
-def quat_from_matrix(m):
-    """Unit quaternion (w, x, y, z) of a proper rotation matrix (columns = local axes)."""
-    m = np.asarray(m, dtype=np.float64)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    if q[0] < 0.0:
-        q = -q
-    return q
-
-
-def quat_to_matrix(q):
-    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def _frame_from_z(z, x_hint=None):
@@ -549,19 +514,6 @@ class WallArrays:
     group_wall_start: np.ndarray
     walls: list = field(default_factory=list)
 
-    # short names of the engine's glue note in ARCHITECTURE.md (same arrays, not copies)
-    kind = property(lambda self: self.wall_kind)
-    geom = property(lambda self: self.wall_geom)
-    material = property(lambda self: self.wall_material)
-    group = property(lambda self: self.wall_group)
-    origin = property(lambda self: self.group_origin)
-    quat = property(lambda self: self.group_quat)
-    pivot = property(lambda self: self.group_pivot)
-    velocity = property(lambda self: self.group_vel)
-    omega = property(lambda self: self.group_omega)
-    motion = property(lambda self: self.group_motion)
-    angle = property(lambda self: self.group_angle)
-
     @property
     def n_walls(self):
         return len(self.wall_kind)
@@ -591,8 +543,6 @@ class WallArrays:
     def copy(self):
         return WallArrays(*(getattr(self, n).copy() for n in _ARRAY_FIELDS), walls=list(self.walls))
 
-
-CompiledWalls = WallArrays  # the name used in the engine's glue note
 
 _ARRAY_FIELDS = (
     "wall_kind",
