@@ -49,6 +49,8 @@ import math
 
 from numba import njit
 
+from demcal.dem._rotation import quat_rotate, quat_rotate_inv
+
 KIND_PLANE = 0
 KIND_RECT = 1
 KIND_DISC = 2
@@ -65,41 +67,6 @@ _TINY = 1e-300
 
 
 # --- poses ---------------------------------------------------------------------------
-
-
-@njit(inline="always", cache=True)
-def quat_rotate(quat, vx, vy, vz):
-    """Rotate the vector v by the unit quaternion ``quat`` = (w, x, y, z) (local -> world)."""
-    w = quat[0]
-    qx = quat[1]
-    qy = quat[2]
-    qz = quat[3]
-    # t = 2 q_vec x v ; v' = v + w t + q_vec x t
-    tx = 2.0 * (qy * vz - qz * vy)
-    ty = 2.0 * (qz * vx - qx * vz)
-    tz = 2.0 * (qx * vy - qy * vx)
-    return (
-        vx + w * tx + (qy * tz - qz * ty),
-        vy + w * ty + (qz * tx - qx * tz),
-        vz + w * tz + (qx * ty - qy * tx),
-    )
-
-
-@njit(inline="always", cache=True)
-def quat_rotate_inv(quat, vx, vy, vz):
-    """Rotate v by the conjugate of ``quat`` (world -> local)."""
-    w = quat[0]
-    qx = -quat[1]
-    qy = -quat[2]
-    qz = -quat[3]
-    tx = 2.0 * (qy * vz - qz * vy)
-    ty = 2.0 * (qz * vx - qx * vz)
-    tz = 2.0 * (qx * vy - qy * vx)
-    return (
-        vx + w * tx + (qy * tz - qz * ty),
-        vy + w * ty + (qz * tx - qx * tz),
-        vz + w * tz + (qx * ty - qy * tx),
-    )
 
 
 @njit(inline="always", cache=True)
@@ -364,22 +331,31 @@ def closest_point_triangle(geom_row, px, py, pz):
     return _planar_face(px, py, pz, qx, qy, qz, fnx, fny, fnz, side, 0)
 
 
-@njit(cache=True)
-def closest_point(kind, geom_row, px, py, pz):
-    """Dispatch on the wall kind (0 plane, 1 rect, 2 disc, 3 cylinder, 4 cone, 5 triangle).
-
-    An unknown kind returns ``dist = inf`` (no contact).
+@njit(inline="always", cache=True)
+def closest_point_of_kind(kind, geom_row, px, py, pz):
+    """Dispatch on the wall kind (0 plane, 1 rect, 2 disc, 3 cylinder, 4 cone, 5 triangle),
+    inlined into the caller: the contact loops call this (a call to a non-inline function
+    passes the geometry row as an array view, reference counted, and costs about twice
+    the geometry itself). An unknown kind returns ``dist = inf`` (no contact).
     """
     if kind == KIND_PLANE:
-        return closest_point_plane(geom_row, px, py, pz)
-    if kind == KIND_RECT:
-        return closest_point_rect(geom_row, px, py, pz)
-    if kind == KIND_DISC:
-        return closest_point_disc(geom_row, px, py, pz)
-    if kind == KIND_CYLINDER:
-        return closest_point_cylinder(geom_row, px, py, pz)
-    if kind == KIND_CONE:
-        return closest_point_cone(geom_row, px, py, pz)
-    if kind == KIND_TRIANGLE:
-        return closest_point_triangle(geom_row, px, py, pz)
-    return px, py, pz, 0.0, 0.0, 1.0, math.inf, 0
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_plane(geom_row, px, py, pz)
+    elif kind == KIND_RECT:
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_rect(geom_row, px, py, pz)
+    elif kind == KIND_DISC:
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_disc(geom_row, px, py, pz)
+    elif kind == KIND_CYLINDER:
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_cylinder(geom_row, px, py, pz)
+    elif kind == KIND_CONE:
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_cone(geom_row, px, py, pz)
+    elif kind == KIND_TRIANGLE:
+        cx, cy, cz, nx, ny, nz, dist, feat = closest_point_triangle(geom_row, px, py, pz)
+    else:
+        cx, cy, cz, nx, ny, nz, dist, feat = px, py, pz, 0.0, 0.0, 1.0, math.inf, 0
+    return cx, cy, cz, nx, ny, nz, dist, feat
+
+
+@njit(cache=True)
+def closest_point(kind, geom_row, px, py, pz):
+    """:func:`closest_point_of_kind` as a callable kernel (Python, the factory, tests)."""
+    return closest_point_of_kind(kind, geom_row, px, py, pz)

@@ -54,7 +54,11 @@ from demcal.dem._laws import (
     rvd_rolling_law,
     standard_rolling_law,
 )
-from demcal.dem.walls import advance_wall_poses, wall_point_velocity
+from demcal.dem._rotation import mat_t_vec as _mat_t_vec
+from demcal.dem._rotation import mat_vec as _mat_vec
+from demcal.dem._rotation import quat_mul as _quat_mul
+from demcal.dem._rotation import rotation_matrix as _rotation_matrix
+from demcal.dem._walls import advance_wall_poses, wall_point_velocity
 
 ROLL_NONE = 0
 ROLL_STANDARD = 1
@@ -96,19 +100,6 @@ N_ACC = 10
 SPHERE_WORK = 4
 # chunk statistics (nchunk, 4): max overlap ratio, pair contacts, wall contacts, spare
 N_STAT = 4
-
-
-# --- kinematics ----------------------------------------------------------------------
-
-
-@njit(inline="always", cache=True)
-def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
-    return (
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-    )
 
 
 # --- neighbour lists -----------------------------------------------------------------
@@ -298,24 +289,8 @@ def _wall_distance(w, w_kind, w_geom, w_group, g_origin, g_quat, x, y, z):
     o = g_origin[g]
     q = g_quat[g]
     lx, ly, lz = geo.to_local(o, q, x, y, z)
-    kind = w_kind[w]
-    row = w_geom[w]
-    # dispatch to the inline laws here: a call to the non-inline ``geo.closest_point``
-    # passes an array view (reference counting) and costs ~2x the geometry itself
-    if kind == geo.KIND_PLANE:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_plane(row, lx, ly, lz)
-    elif kind == geo.KIND_RECT:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_rect(row, lx, ly, lz)
-    elif kind == geo.KIND_DISC:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_disc(row, lx, ly, lz)
-    elif kind == geo.KIND_CYLINDER:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_cylinder(row, lx, ly, lz)
-    elif kind == geo.KIND_CONE:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_cone(row, lx, ly, lz)
-    elif kind == geo.KIND_TRIANGLE:
-        cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_triangle(row, lx, ly, lz)
-    else:
-        cx, cy, cz, nx, ny, nz, dist, feat = lx, ly, lz, 0.0, 0.0, 1.0, math.inf, 0
+    cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_of_kind(w_kind[w], w_geom[w], lx, ly,
+                                                                   lz)
     cx, cy, cz = geo.to_world(o, q, cx, cy, cz)
     nx, ny, nz = geo.rotate_to_world(q, nx, ny, nz)
     return cx, cy, cz, nx, ny, nz, dist, feat
@@ -757,29 +732,6 @@ def _free_rotation(h0, h1, h2, q0, q1, q2, q3, p0, p1, p2):
     q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(1, h1 * p1, q0, q1, q2, q3, p0, p1, p2)
     q0, q1, q2, q3, p0, p1, p2 = _rotate_body_axis(0, h0 * p0, q0, q1, q2, q3, p0, p1, p2)
     return q0, q1, q2, q3, p0, p1, p2
-
-
-@njit(inline="always", cache=True)
-def _rotation_matrix(w0, qx, qy, qz):
-    """Rows of R(q) (body -> world) of the unit quaternion (w, x, y, z), row-major 9-tuple.
-    A matrix-vector product is half the work of a quaternion rotation."""
-    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - w0 * qz), 2.0 * (qx * qz + w0 * qy),
-            2.0 * (qx * qy + w0 * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - w0 * qx),
-            2.0 * (qx * qz - w0 * qy), 2.0 * (qy * qz + w0 * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
-
-
-@njit(inline="always", cache=True)
-def _mat_vec(r, x, y, z):
-    """R v for the row-major 9-tuple r."""
-    return (r[0] * x + r[1] * y + r[2] * z, r[3] * x + r[4] * y + r[5] * z,
-            r[6] * x + r[7] * y + r[8] * z)
-
-
-@njit(inline="always", cache=True)
-def _mat_t_vec(r, x, y, z):
-    """R^T v for the row-major 9-tuple r."""
-    return (r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z,
-            r[2] * x + r[5] * y + r[8] * z)
 
 
 @njit(inline="always", cache=True)

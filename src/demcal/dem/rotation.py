@@ -2,7 +2,8 @@
 
 Quaternions are (w, x, y, z) and rotate frame-a coordinates into frame-b coordinates:
 ``x_b = quat_to_matrix(q) @ x_a``; a rotation matrix's columns are the a-frame axes
-written in frame b. The kernels have their own compiled copies (``_kernels.py``).
+written in frame b. The compiled counterparts of the kernels are in
+``demcal.dem._rotation``.
 """
 
 from __future__ import annotations

@@ -29,9 +29,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from demcal.dem import _geometry as geo
+from demcal.dem._walls import advance_wall_poses, wall_point_velocity
 from demcal.dem.rotation import quat_from_matrix, quat_to_matrix
 from demcal.errors import InputError, check_range
 
@@ -633,96 +633,6 @@ def compile_walls(walls, material_index=None):
         group_angle=np.zeros(ng),
         group_wall_start=np.asarray(start, np.int64),
         walls=walls,
-    )
-
-
-@njit(cache=True)
-def advance_wall_poses(
-    t, dt, group_motion, group_origin, group_quat, group_pivot, group_vel, group_omega, group_angle
-):
-    """Integrate the prescribed motion of every group from t to t + dt (in place).
-
-    Sets ``group_vel``/``group_omega`` to the velocities in effect during [t, t + dt)
-    (zero outside [start, stop) and, for the rotation, once ``max_angle`` is reached;
-    the last rotation step is shortened to land on ``max_angle`` exactly, and
-    ``group_omega`` is scaled to match). A point x of the wall moves to
-    ``pivot' + R(omega dt) (x - pivot)`` with ``pivot' = pivot + v dt``; the rotation is
-    exact for a constant omega. Call once per time step.
-    """
-    ng = group_origin.shape[0]
-    for g in range(ng):
-        m = group_motion[g]
-        active = m[6] <= t < m[7]
-        if not active:
-            for k in range(3):
-                group_vel[g, k] = 0.0
-                group_omega[g, k] = 0.0
-            continue
-        vx, vy, vz = m[0], m[1], m[2]
-        wx, wy, wz = m[3], m[4], m[5]
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        ang = wn * dt
-        if wn > 0.0:
-            left = m[8] - group_angle[g]
-            if left <= 0.0:
-                ang = 0.0
-            elif ang > left:
-                ang = left
-            scale = ang / (wn * dt)
-            wx *= scale
-            wy *= scale
-            wz *= scale
-        group_vel[g, 0] = vx
-        group_vel[g, 1] = vy
-        group_vel[g, 2] = vz
-        group_omega[g, 0] = wx
-        group_omega[g, 1] = wy
-        group_omega[g, 2] = wz
-        px, py, pz = group_pivot[g, 0], group_pivot[g, 1], group_pivot[g, 2]
-        ox = group_origin[g, 0] - px
-        oy = group_origin[g, 1] - py
-        oz = group_origin[g, 2] - pz
-        if ang > 0.0:
-            # unit rotation quaternion dq about omega/|omega| by ang
-            s = math.sin(0.5 * ang) / wn
-            dq = (math.cos(0.5 * ang), m[3] * s, m[4] * s, m[5] * s)
-            ox, oy, oz = geo.quat_rotate(dq, ox, oy, oz)
-            q = group_quat[g]
-            w0, x0, y0, z0 = q[0], q[1], q[2], q[3]
-            nw_ = dq[0] * w0 - dq[1] * x0 - dq[2] * y0 - dq[3] * z0
-            nx_ = dq[0] * x0 + dq[1] * w0 + dq[2] * z0 - dq[3] * y0
-            ny_ = dq[0] * y0 - dq[1] * z0 + dq[2] * w0 + dq[3] * x0
-            nz_ = dq[0] * z0 + dq[1] * y0 - dq[2] * x0 + dq[3] * w0
-            nrm = math.sqrt(nw_ * nw_ + nx_ * nx_ + ny_ * ny_ + nz_ * nz_)
-            group_quat[g, 0] = nw_ / nrm
-            group_quat[g, 1] = nx_ / nrm
-            group_quat[g, 2] = ny_ / nrm
-            group_quat[g, 3] = nz_ / nrm
-            group_angle[g] += ang
-        px += vx * dt
-        py += vy * dt
-        pz += vz * dt
-        group_pivot[g, 0] = px
-        group_pivot[g, 1] = py
-        group_pivot[g, 2] = pz
-        group_origin[g, 0] = px + ox
-        group_origin[g, 1] = py + oy
-        group_origin[g, 2] = pz + oz
-
-
-@njit(inline="always", cache=True)
-def wall_point_velocity(g, x, y, z, group_vel, group_pivot, group_omega):
-    """Velocity [m/s] of the world point (x, y, z) moving with group g: v + w x (x - pivot)."""
-    rx = x - group_pivot[g, 0]
-    ry = y - group_pivot[g, 1]
-    rz = z - group_pivot[g, 2]
-    wx = group_omega[g, 0]
-    wy = group_omega[g, 1]
-    wz = group_omega[g, 2]
-    return (
-        group_vel[g, 0] + wy * rz - wz * ry,
-        group_vel[g, 1] + wz * rx - wx * rz,
-        group_vel[g, 2] + wx * ry - wy * rx,
     )
 
 
