@@ -51,7 +51,7 @@ def main():
     d = sim.diagnostics()
     print(f"threads={threads} spheres={sim.state.n_spheres} us/step={1e6 * wall / n:.1f} "
           f"sphere_steps/s={sim.state.n_spheres * n / wall:.3g} rebuilds={sim.n_rebuilds - r0} "
-          f"coord={d['coordination']:.2f} slots={sim._row[-1]}")
+          f"coord={d['coordination']:.2f} slots={sim._pairs.row[-1]}")
 
 
 if __name__ == "__main__":

@@ -68,7 +68,7 @@ def test_free_asymmetric_body_rotation():
     tp = m.templates[t]
     assert tp.inertia[0] < tp.inertia[1] < tp.inertia[2]
     w_body = np.array([20.0, 3000.0, 30.0])  # principal frame [rad/s]
-    pq = tp.principal_quat
+    pq = tp.principal_to_template
     from demcal.dem.rotation import quat_conj, quat_mul, quat_to_matrix
 
     w_world = quat_to_matrix(pq) @ w_body  # body quat = identity (template frame = world)
@@ -81,7 +81,7 @@ def test_free_asymmetric_body_rotation():
     np.testing.assert_allclose(st.body_angmom[0], l0, rtol=1e-12, atol=1e-12 * np.abs(l0).max())
     assert st.kinetic_energy()[1] == pytest.approx(e0, rel=1e-5)
     q_ref = _euler_reference(tp.inertia, w_body, sim.t)
-    q = st.body_quat_principal[0]  # principal frame orientation, started at pq
+    q = st.body_principal_to_world[0]  # principal frame orientation, started at pq
 
     q_rel = quat_mul(quat_conj(pq), q)  # rotation in the principal frame since t = 0
     ang = 2 * np.arccos(min(1.0, abs(float(np.dot(q_rel, q_ref)))))

@@ -7,10 +7,11 @@ Run as a script, it writes the stored states the regression test compares agains
 
 Each state (``data/engine_<case>.npz``) holds the bodies at the end, in ``body_id``
 order: centre of mass ``body_pos`` [m], template-frame ``body_quat``, principal-frame
-``body_quat_principal``, ``body_vel`` [m/s], ``body_omega`` [rad/s], ``body_angmom``
-[kg m^2/s], the sphere centres ``sphere_pos`` [m] (body_id order, spheres of a body in
-template order), and the counters ``t`` [s], ``steps``, ``rebuilds``, ``pair_contacts``,
-``wall_contacts``, with the commit and the versions that produced it.
+``body_quat_principal`` (``State.body_principal_to_world``), ``body_vel`` [m/s],
+``body_omega`` [rad/s], ``body_angmom`` [kg m^2/s], the sphere centres ``sphere_pos``
+[m] (body_id order, spheres of a body in template order), and the counters ``t`` [s],
+``steps``, ``rebuilds``, ``pair_contacts``, ``wall_contacts``, with the commit and the
+versions that produced it.
 
 All cases run on one thread (one force buffer, so the sums are in one fixed order):
 a refactoring that keeps every floating-point operation reproduces them bit for bit,
@@ -121,7 +122,7 @@ def run_case(name):
         "body_id": st.body_id[order],
         "body_pos": st.body_pos[order],
         "body_quat": st.body_quat[order],
-        "body_quat_principal": _principal_quat(st)[order],
+        "body_quat_principal": st.body_principal_to_world[order],
         "body_vel": st.body_vel[order],
         "body_omega": st.body_omega[order],
         "body_angmom": st.body_angmom[order],
@@ -132,14 +133,6 @@ def run_case(name):
         "pair_contacts": np.int64(round(0.5 * d["coordination"] * d["n_bodies"])),
         "wall_contacts": np.int64(d["wall_contacts"]),
     }
-
-
-def _principal_quat(st):
-    """The integrator's orientation (principal frame -> world), whatever its name."""
-    for name in ("body_quat_principal", "body_orientation_principal"):
-        if hasattr(st, name):
-            return getattr(st, name)
-    raise AttributeError("State has no principal-frame orientation")
 
 
 def _provenance():

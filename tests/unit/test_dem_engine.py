@@ -92,13 +92,43 @@ def test_import_compiles_nothing():
     code = "import sys, demcal.dem; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
-    code = ("import demcal.dem as d, demcal.dem._kernels as K; b = d.ModelBuilder(); "
+    code = ("import demcal.dem as d; from demcal.dem import _chunk, _forces, _integrate, "
+            "_search; b = d.ModelBuilder(); "
             "b.add_material(d.Material('a', 1e7, 0.3, 1000)); t = b.add_sphere_template(1e-3, 'a');"
             "b.add_body(t, (0, 0, 0)); b.add_wall(d.walls.Plane((0, 0, 0), (0, 0, 1)), 'a'); "
             "b.finalize(); print(sum(len(f.signatures) for f in "
-            "(K.force_kernel, K.integrate_kernel, K.run_chunk_kernel, K.rebuild_kernel)))")
+            "(_forces.force_kernel, _integrate.integrate_kernel, _chunk.run_chunk_kernel, "
+            "_search.rebuild_kernel)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_the_state_holds_the_clock():
+    """``State.t`` and ``State.step_count`` are the run's clock, advanced in place by the
+    compiled chunks (and by the clock-only path of a simulation without spheres)."""
+    b = builder()
+    t = b.add_sphere_template(1e-3, "wheat")
+    b.add_body(t, (0, 0, 0.01))
+    sim = Simulation(b.finalize(), dt=1e-5)
+    sim.run(1e-3)
+    assert sim.state.t == sim.t == pytest.approx(1e-3) and sim.state.step_count == 100
+    empty = Simulation(builder().finalize(), dt=1e-5)
+    empty.run(2e-4)
+    assert empty.state.t == pytest.approx(2e-4) and empty.state.step_count == 20
+
+
+def test_laws_are_picked_by_name():
+    """The model's law names select the laws' parameter tuples (their classes pick the
+    compiled laws); unknown names are refused by the builder."""
+    from demcal.dem._laws import NORMAL_LAWS, ROLLING_LAWS, EpsdRolling, HertzMindlin, law_params
+
+    m = builder("epsd", clip_normal_force=True, rolling_damping=0.25).finalize()
+    assert law_params(m) == (HertzMindlin(clip=True), EpsdRolling(eta_r=0.25))
+    for name, (cls, law) in ROLLING_LAWS.items():
+        assert type(law_params(builder(name).finalize())[1]) is cls and callable(law)
+    assert list(NORMAL_LAWS) == ["hertz_mindlin"]
+    with pytest.raises(InputError, match="contact_model"):
+        ModelBuilder(contact_model="linear")
 
 
 def _slope_sim(skin=None, theta_deg=20.0, slider_y=0.01, **kwargs):
@@ -268,7 +298,7 @@ def test_adaptive_skin_finds_a_slow_new_contact_after_thinning():
 
 def _lattice_sim(cand_cap=0):
     """512 spheres 2.05 mm apart (radius 1 mm, skin 1.6 mm): 26 list neighbours each."""
-    from demcal.dem import _kernels as K
+    from demcal.dem import _arrays as A
 
     b = builder()
     s = b.add_sphere_template(1e-3, "wheat")
@@ -278,13 +308,13 @@ def _lattice_sim(cand_cap=0):
     pos += rng.uniform(-2e-5, 2e-5, pos.shape)
     sim = Simulation(b.finalize(), dt=1e-7, skin=1.6e-3, sort_every=None)
     sim.add_bodies([s] * len(pos), pos)
-    sim._pi[K.PI_CAND_CAP] = cand_cap
+    sim._run.book[A.BOOK_CAND_CAP] = cand_cap
     sim.run(1.5e-7)  # one step: one build
     return sim, pos
 
 
 def _list_pairs(sim):
-    row, nbr = sim._row, sim._nbr
+    row, nbr = sim._pairs.row, sim._pairs.nbr
     return {tuple(sorted((i, int(nbr[k])))) for i in range(len(row) - 1)
             for k in range(row[i], row[i + 1])}
 
@@ -298,7 +328,7 @@ def test_neighbour_search_is_exact_when_rows_fill_the_buffer_exactly():
     ii, jj = np.nonzero(np.triu(d < 2e-3 + 1.6e-3, 1))
     want = set(zip(ii.tolist(), jj.tolist(), strict=True))
     assert _list_pairs(sim) == want
-    widest = int(np.diff(sim._row).max())
+    widest = int(np.diff(sim._pairs.row).max())
     assert widest > 16  # wider than the default buffer
     exact, _ = _lattice_sim(cand_cap=widest)
     assert _list_pairs(exact) == want
@@ -364,7 +394,7 @@ def test_spheres_of_one_body_never_touch():
     sim = Simulation(b.finalize())
     sim.run(100 * sim.dt)
     assert np.all(sim.state.body_force == 0.0) and np.all(sim.state.body_torque == 0.0)
-    assert sim._row[-1] == 0  # no pair in the list
+    assert sim._pairs.row[-1] == 0  # no pair in the list
 
 
 @pytest.mark.parametrize("p", [1.5, 0.25])

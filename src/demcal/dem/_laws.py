@@ -1,11 +1,18 @@
 """Contact laws: pure ``@njit(inline="always")`` functions, scalars in, a tuple out.
 
-No loops over contacts, no allocation, no I/O. The generic loops of ``_kernels.py``
+No loops over contacts, no allocation, no I/O. The contact helpers of ``_forces.py``
 inline them. SI units throughout: metres, seconds, kilograms, newtons, radians.
 
 Sign conventions of every law: ``n`` is the unit normal pointing from body j (or the
 wall) toward body i; ``v`` is the velocity of i relative to j *at the contact point*;
 returned forces act on i (j receives the opposite force); returned torques act on i.
+
+Each law takes its model's parameter tuple first (a ``NamedTuple``: its class names the
+law, its fields are the law's own parameters). The kernels are generic in that tuple:
+Numba compiles, and caches on disk, one specialisation of them per combination of law
+classes, so the law is chosen when the kernel is built, never per contact. To add a law:
+write it (its parameter tuple and the function, with the signature of its kind below)
+and add one line to :data:`NORMAL_LAWS` or :data:`ROLLING_LAWS`.
 
 References
 ----------
@@ -20,19 +27,18 @@ References
 """
 
 import math
+import warnings
+from typing import NamedTuple
 
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
+from numba.extending import overload
 
-#: 2 sqrt(5/6), the factor of EDEM's damping terms
-DAMPING_FACTOR = 2.0 * math.sqrt(5.0 / 6.0)
-
-
-@njit(inline="always", cache=True)
-def restitution_beta(e):
-    """beta = ln e / sqrt(ln^2 e + pi^2) [-], in (-1, 0]; e in (0, 1]."""
-    le = math.log(e)
-    return le / math.sqrt(le * le + math.pi * math.pi)
-
+# Inlining one law at two call sites (pair and wall contacts) makes Numba's SSA pass
+# warn about the scope of the inlined variables on Python 3.11 (numba issue 9489; the
+# compiled code is right: the regression states reproduce bit for bit). Only those.
+warnings.filterwarnings("ignore", message=r"variable '\w+_law_v\d+\S*' is not in scope",
+                        category=NumbaIRAssumptionWarning)
 
 #: below this half-width / overlap the step means of d^p use their Taylor series
 STEP_MEAN_TAYLOR = 0.1
@@ -82,16 +88,28 @@ def step_mean_d14(d, h):
     return step_means(d, h)[1]
 
 
+# --- normal and tangential laws ----------------------------------------------------
+#
+# law(params, d, nx, ny, nz, vx, vy, vz, sx, sy, sz, r_eff, m_eff, e_star, g_star, damp,
+#     mu_s, dt) -> (fn, ftx, fty, ftz, sx, sy, sz, s_n)
+
+
+class HertzMindlin(NamedTuple):
+    """Parameters of :func:`hertz_mindlin_law`: ``clip`` the total normal force at 0."""
+
+    clip: bool
+
+
 @njit(inline="always", cache=True)
 def hertz_mindlin_law(
-    d, nx, ny, nz, vx, vy, vz, sx, sy, sz,
-    r_eff, m_eff, e_star, g_star, damp, mu_s, dt, clip,
+    p, d, nx, ny, nz, vx, vy, vz, sx, sy, sz, r_eff, m_eff, e_star, g_star, damp, mu_s, dt
 ):
     """Hertz normal force, EDEM damping, tangential spring with Coulomb cap, integrated
     over the step.
 
     Parameters (scalars)
     --------------------
+    p : :class:`HertzMindlin` (``p.clip``: if True the total normal force is clipped at 0)
     d : overlap at the force time t_n [m] (> 0 in contact; <= 0 a contact that starts or
         ended within half a step: normal force only)
     n : unit normal j -> i
@@ -99,8 +117,9 @@ def hertz_mindlin_law(
         velocity v_{n-1/2})
     s : stored tangential displacement (spring state) [m]
     r_eff : R* [m]; m_eff : m* [kg] (whole-body masses); e_star : E* [Pa];
-    g_star : G* [Pa]; damp : 2 sqrt(5/6) beta [-] (<= 0); mu_s : static friction [-];
-    dt : time step [s]; clip : if True the total normal force is clipped at zero.
+    g_star : G* [Pa]; damp : 2 sqrt(5/6) beta [-] (<= 0; ``materials.DAMPING_FACTOR``
+    times ``materials.beta_from_restitution``); mu_s : static friction [-];
+    dt : time step [s].
 
     Formulas (EDEM's Hertz-Mindlin no slip)
     ----------------------------------------
@@ -162,7 +181,7 @@ def hertz_mindlin_law(
         f_spring = (4.0 / 3.0) * e_star * sr * m32
         c = damp * math.sqrt(2.0 * e_star * sr * m_eff) * m14
     fn = (f_spring + c * vn) / (1.0 - 0.5 * c * dt / m_eff)
-    if clip and fn < 0.0:
+    if p.clip and fn < 0.0:
         fn = 0.0
     if d <= 0.0:
         return fn, 0.0, 0.0, 0.0, sx, sy, sz, 0.0
@@ -205,68 +224,112 @@ def hertz_mindlin_law(
     return fn, ftx, fty, ftz, sx, sy, sz, s_n
 
 
+# --- rolling resistance ---------------------------------------------------------------
+#
+# law(params, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+#     ax, ay, az, dt) -> (tx, ty, tz, px, py, pz, stick_i, stick_j, ax, ay, az)
+#
+# in: the normal force fn [N] and stiffness s_n [N/m] of the contact, mu_r [-], R* [m],
+# the unit normal n, the relative angular velocity w = w_i - w_j [rad/s] (w_i against a
+# wall), the effective inertia about the contact point i_eff = 1/(1/I_i + 1/I_j)
+# [kg m^2] (I_i against a wall), the arms from the contact point to each body's centre
+# of mass [m] (arm_j unused against a wall), the rolling spring angle a [rad] (the last
+# three columns of the contact history), dt [s].
+# out: t, a torque on i applied now [N m] (j receives -t); p, a slipping torque on i
+# [N m] (j: -p) and stick_i, stick_j, the sticking capacities [N m] of bodies i and j,
+# which the integrator applies after all other torques so that they stop a rotation but
+# never reverse it (see ``_integrate.py``); the new spring angle a [rad].
+
+
+class NoRolling(NamedTuple):
+    """No rolling resistance."""
+
+
+class StandardRolling(NamedTuple):
+    """EDEM's "standard" model (:func:`standard_rolling_law`): no parameters."""
+
+
+class RvdRolling(NamedTuple):
+    """Type A on the relative rolling velocity (:func:`rvd_rolling_law`): none."""
+
+
+class EpsdRolling(NamedTuple):
+    """Type C (:func:`epsd_rolling_law`): ``eta_r`` [-], the viscous damping ratio of
+    the rolling spring (Ai et al. 2011 use 0.3)."""
+
+    eta_r: float
+
+
 @njit(inline="always", cache=True)
-def standard_rolling_law(fn, mu_r, arm):
-    """EDEM "standard" rolling friction (constant directional torque) on one body.
+def no_rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+                   ax, ay, az, dt):
+    """No torque, no capacity; the spring angle stays."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ax, ay, az
 
-    tau_i = -mu_r F_n R_i w_i / |w_i|   [N m]
 
-    ``arm`` = R_i, distance from the contact point to the body's centre of mass [m].
-    Returns the capacity M = mu_r F_n R_i [N m] (0 without compression), *also* at
-    w_i = 0: the direction is applied by the integrator, which sums M over the body's
-    contacts and acts against the body's *trial* angular velocity (after all other
-    torques of the step), limited so that it can stop a rotation but never reverse it.
-    Like a Coulomb stick, a resting body thus stays at rest while the moment that
-    drives it is below the capacity (no chatter or creep).
+@njit(inline="always", cache=True)
+def standard_rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i,
+                         arm_j, ax, ay, az, dt):
+    """EDEM "standard" rolling friction (constant directional torque) on each body.
+
+    tau_i = -mu_r F_n R_i w_i / |w_i|   [N m], R_i = ``arm_i`` (likewise for j)
+
+    on each body's *own* angular velocity, R_i the distance from the contact point to
+    body i's centre of mass [m]. Returns only the capacities M_i = mu_r F_n R_i and
+    M_j = mu_r F_n R_j [N m] (0 without compression), *also* at w_i = 0: the direction
+    is applied by the integrator, which sums M over the body's contacts and acts against
+    the body's *trial* angular velocity (after all other torques of the step), limited
+    so that it can stop a rotation but never reverse it. Like a Coulomb stick, a resting
+    body thus stays at rest while the moment that drives it is below the capacity (no
+    chatter or creep).
     """
     if fn <= 0.0:
-        return 0.0
-    return mu_r * fn * arm
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ax, ay, az
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mu_r * fn * arm_i, mu_r * fn * arm_j, ax, ay, az
 
 
 @njit(inline="always", cache=True)
-def rvd_rolling_law(fn, mu_r, r_eff, nx, ny, nz, wx, wy, wz, inertia_eff, dt):
+def rvd_rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+                    ax, ay, az, dt):
     """Type A on the relative rolling velocity (LIGGGHTS ``cdt``), torque on i [N m].
 
     w_r = (w_i - w_j) - ((w_i - w_j).n) n   (rolling part; twisting excluded)
     tau_i = -M w_r / |w_r|,  M = mu_r R* F_n,  tau_j = -tau_i.
 
-    ``inertia_eff`` = 1 / (1/I_i + 1/I_j) [kg m^2] about the contact point.
-    Returns (tau_x, tau_y, tau_z, m_stick). A *slipping* contact, I_eff |w_r| > M dt
-    (one step of the full torque cannot stop the relative rolling), returns the pair
-    torque above and m_stick = 0; the integrator still limits it so that it never
-    reverses the rotation. A *sticking* contact (w_r = 0 included) returns no torque
-    and its capacity m_stick = M [N m]: the integrator applies it like a Coulomb stick
-    against the body's *trial* angular velocity (after all other torques of the step),
-    bringing it at most to zero. That is an approximation for a partner that rotates
-    (it is exact against a resting wall or body): the stick acts on each body's own
-    rotation, not on the relative one, so a pair rolling together at a constant
-    rate is slowed by at most one step's capacity before the contact slips again.
+    A *slipping* contact, I_eff |w_r| > M dt (one step of the full torque cannot stop
+    the relative rolling), returns the pair torque above as p and no capacity; the
+    integrator still limits it so that it never reverses the rotation. A *sticking*
+    contact (w_r = 0 included) returns no torque and its capacity M [N m] for both
+    bodies: the integrator applies it like a Coulomb stick against each body's *trial*
+    angular velocity (after all other torques of the step), bringing it at most to zero.
+    That is an approximation for a partner that rotates (it is exact against a resting
+    wall or body): the stick acts on each body's own rotation, not on the relative one,
+    so a pair rolling together at a constant rate is slowed by at most one step's
+    capacity before the contact slips again.
     """
     if fn <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ax, ay, az
     mag = mu_r * r_eff * fn
     wn = wx * nx + wy * ny + wz * nz
     rx = wx - wn * nx
     ry = wy - wn * ny
     rz = wz - wn * nz
     w2 = rx * rx + ry * ry + rz * rz
-    if inertia_eff * inertia_eff * w2 <= mag * mag * dt * dt:
-        return 0.0, 0.0, 0.0, mag
+    if i_eff * i_eff * w2 <= mag * mag * dt * dt:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mag, mag, ax, ay, az
     f = -mag / math.sqrt(w2)
-    return f * rx, f * ry, f * rz, 0.0
+    return 0.0, 0.0, 0.0, f * rx, f * ry, f * rz, 0.0, 0.0, ax, ay, az
 
 
 @njit(inline="always", cache=True)
-def epsd_rolling_law(
-    fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, ax, ay, az, inertia_eff, eta_r, dt
-):
+def epsd_rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+                     ax, ay, az, dt):
     """Type C, elastic-plastic spring-dashpot rolling resistance (Ai et al. 2011).
 
     a  += w_r dt                       (relative rolling angle, kept in the tangent plane)
     M_k = -k_r a,  k_r = 2.25 mu_r^2 R*^2 S_n,   |M_k| <= M_m = mu_r R* F_n
     M_d = -C_r w_r, C_r = 2 eta_r sqrt(I_eff k_r), only while |M_k| < M_m
-    Returns (tau_x, tau_y, tau_z, ax, ay, az): torque on i [N m], new angle [rad].
+    (eta_r = ``p.eta_r``). Returns the torque on i as t [N m] and the new angle [rad].
     A spring cannot make a resting body creep: at rest the torque balances elastically.
     """
     wn = wx * nx + wy * ny + wz * nz
@@ -304,6 +367,73 @@ def epsd_rolling_law(
             ax = -mx / k_r
             ay = -my / k_r
             az = -mz / k_r
-        return mx, my, mz, ax, ay, az
-    c_r = 2.0 * eta_r * math.sqrt(inertia_eff * k_r)
-    return mx - c_r * rx, my - c_r * ry, mz - c_r * rz, ax, ay, az
+        return mx, my, mz, 0.0, 0.0, 0.0, 0.0, 0.0, ax, ay, az
+    c_r = 2.0 * p.eta_r * math.sqrt(i_eff * k_r)
+    return mx - c_r * rx, my - c_r * ry, mz - c_r * rz, 0.0, 0.0, 0.0, 0.0, 0.0, ax, ay, az
+
+
+# --- registration: one line per law -------------------------------------------------
+
+#: normal-tangential laws by model name: (parameter tuple, law)
+NORMAL_LAWS = {
+    "hertz_mindlin": (HertzMindlin, hertz_mindlin_law),
+}
+
+#: rolling-resistance laws by model name: (parameter tuple, law)
+ROLLING_LAWS = {
+    "none": (NoRolling, no_rolling_law),
+    "standard": (StandardRolling, standard_rolling_law),
+    "rvd": (RvdRolling, rvd_rolling_law),
+    "epsd": (EpsdRolling, epsd_rolling_law),
+}
+
+#: the values a parameter tuple's fields are filled with (a model's attributes)
+_MODEL_FIELDS = {"clip": "clip_normal_force", "eta_r": "rolling_damping"}
+
+
+def law_params(model):
+    """The parameter tuples ``(normal, rolling)`` of ``model``'s laws (the Model's
+    ``contact_model``, ``rolling_model`` and the fields each tuple declares)."""
+    out = []
+    for table, name in ((NORMAL_LAWS, model.contact_model), (ROLLING_LAWS, model.rolling_model)):
+        cls = table[name][0]
+        out.append(cls(**{f: cls.__annotations__[f](getattr(model, _MODEL_FIELDS[f]))
+                          for f in cls._fields}))
+    return tuple(out)
+
+
+# --- dispatch: the law of a parameter tuple, chosen when the caller is compiled ------
+
+
+def _law_of(table, params, kind):
+    from numba.core.errors import TypingError
+
+    cls = getattr(params, "instance_class", None)
+    for pcls, law in table.values():
+        if cls is pcls:
+            return law
+    raise TypingError(f"no {kind} law is registered for {params}")
+
+
+def normal_law(p, d, nx, ny, nz, vx, vy, vz, sx, sy, sz, r_eff, m_eff, e_star, g_star, damp,
+               mu_s, dt):
+    """The normal-tangential law of parameter tuple ``p`` (compiled code only)."""
+    raise NotImplementedError("normal_law is called from compiled kernels")
+
+
+def rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+                ax, ay, az, dt):
+    """The rolling-resistance law of parameter tuple ``p`` (compiled code only)."""
+    raise NotImplementedError("rolling_law is called from compiled kernels")
+
+
+@overload(normal_law, inline="always")
+def _normal_law(p, d, nx, ny, nz, vx, vy, vz, sx, sy, sz, r_eff, m_eff, e_star, g_star,
+                damp, mu_s, dt):
+    return _law_of(NORMAL_LAWS, p, "normal").py_func
+
+
+@overload(rolling_law, inline="always")
+def _rolling_law(p, fn, s_n, mu_r, r_eff, nx, ny, nz, wx, wy, wz, i_eff, arm_i, arm_j,
+                 ax, ay, az, dt):
+    return _law_of(ROLLING_LAWS, p, "rolling").py_func

@@ -1,4 +1,4 @@
-"""Compiled wall helpers (private): the prescribed motion and a wall point's velocity.
+"""Compiled wall helpers (private): prescribed motion, contact point velocity, distance.
 
 The user-level walls and their flat arrays (``WallArrays``) are in
 :mod:`demcal.dem.walls`; the closest-point laws per primitive in
@@ -12,6 +12,7 @@ import math
 
 from numba import njit
 
+from demcal.dem import _geometry as geo
 from demcal.dem._rotation import quat_mul, quat_rotate
 
 
@@ -99,3 +100,31 @@ def wall_point_velocity(g, x, y, z, group_vel, group_pivot, group_omega):
         group_vel[g, 1] + wz * rx - wx * rz,
         group_vel[g, 2] + wx * ry - wy * rx,
     )
+
+
+@njit(inline="always", cache=True)
+def wall_distance(w, walls, x, y, z):
+    """Closest point, normal (world) and centre distance of sphere centre x to primitive w
+    of ``walls`` (a ``_arrays.Walls``): (cx, cy, cz, nx, ny, nz, dist, feature)."""
+    g = walls.wall_group[w]
+    o = walls.group_origin[g]
+    q = walls.group_quat[g]
+    lx, ly, lz = geo.to_local(o, q, x, y, z)
+    cx, cy, cz, nx, ny, nz, dist, feat = geo.closest_point_of_kind(
+        walls.wall_kind[w], walls.wall_geom[w], lx, ly, lz)
+    cx, cy, cz = geo.to_world(o, q, cx, cy, cz)
+    nx, ny, nz = geo.rotate_to_world(q, nx, ny, nz)
+    return cx, cy, cz, nx, ny, nz, dist, feat
+
+
+@njit(cache=True, _nrt=False)
+def walls_speed_bound(walls):
+    """Largest speed [m/s] of any wall point near the spheres: max over the groups of
+    |v| + |omega| x ``group_extent`` (the distance bound from the pivot)."""
+    w_top = 0.0
+    for g in range(walls.group_origin.shape[0]):
+        v2 = walls.group_vel[g, 0] ** 2 + walls.group_vel[g, 1] ** 2 + walls.group_vel[g, 2] ** 2
+        w2 = (walls.group_omega[g, 0] ** 2 + walls.group_omega[g, 1] ** 2
+              + walls.group_omega[g, 2] ** 2)
+        w_top = max(w_top, math.sqrt(v2) + math.sqrt(w2) * walls.group_extent[g])
+    return w_top

@@ -14,11 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from demcal.dem import walls as _walls
+from demcal.dem._laws import NORMAL_LAWS, ROLLING_LAWS
 from demcal.dem.materials import Material, PairCoefficients, pair_tables
 from demcal.dem.rotation import quat_from_matrix
 from demcal.errors import InputError, check_range
-
-ROLLING_MODELS = {"none": 0, "standard": 1, "rvd": 2, "epsd": 3}
 
 
 def _vec(field_name, value, n=3):
@@ -37,8 +36,8 @@ class Template:
 
     ``centres`` (n, 3) [m]: sphere centres in the *template* frame relative to the
     centre of mass; ``radii`` (n,) [m]; ``material`` int; ``mass`` [kg] of the union;
-    ``inertia`` (3,) [kg m^2] principal moments; ``principal_quat`` (4,): rotation from
-    the principal frame to the template frame; ``local`` (n, 3) centres in the
+    ``inertia`` (3,) [kg m^2] principal moments; ``principal_to_template`` (4,): the
+    rotation from the principal frame to the template frame; ``local`` (n, 3) centres in the
     principal frame (what the kernels use); ``com_offset`` (3,) centre of mass in the
     coordinates the user gave.
     """
@@ -48,7 +47,7 @@ class Template:
     material: int
     mass: float
     inertia: np.ndarray
-    principal_quat: np.ndarray
+    principal_to_template: np.ndarray
     local: np.ndarray
     com_offset: np.ndarray
 
@@ -100,7 +99,8 @@ class Model:
     mu_r, e), ``templates`` (list of Template), ``bodies`` (initial BodySpec list),
     ``walls`` (WallArrays), ``factories``, ``gravity`` (3,) [m/s^2], ``rolling_model``
     (str), ``clip_normal_force`` (bool), ``rolling_damping`` (EPSD eta_r),
-    ``domain`` ((3,), (3,)) or None, ``max_overlap_ratio``.
+    ``domain`` ((3,), (3,)) or None, ``max_overlap_ratio``, ``on_leave``,
+    ``contact_model`` (str, a key of ``_laws.NORMAL_LAWS``).
     """
 
     materials: list
@@ -118,6 +118,7 @@ class Model:
     max_overlap_ratio: float
     pairs: dict = field(default_factory=dict)
     on_leave: str = "stop"
+    contact_model: str = "hertz_mindlin"
 
     @property
     def template_centres(self):
@@ -167,14 +168,20 @@ class ModelBuilder:
     on_leave : "stop" (default: a body leaving the domain raises SimulationError) or
         "remove" (it is deleted, counted in ``sim.n_removed``; e.g. grains falling off
         a plate).
+    contact_model : "hertz_mindlin" (default; the normal-tangential laws registered in
+        ``demcal.dem._laws.NORMAL_LAWS``).
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), rolling_model="standard", domain=None,
                  clip_normal_force=False, rolling_damping=0.3, max_overlap_ratio=0.25,
-                 on_leave="stop"):
-        if rolling_model not in ROLLING_MODELS:
-            raise InputError("rolling_model", f"expected one of {sorted(ROLLING_MODELS)}, "
+                 on_leave="stop", contact_model="hertz_mindlin"):
+        if rolling_model not in ROLLING_LAWS:
+            raise InputError("rolling_model", f"expected one of {sorted(ROLLING_LAWS)}, "
                              f"got {rolling_model!r}")
+        if contact_model not in NORMAL_LAWS:
+            raise InputError("contact_model", f"expected one of {sorted(NORMAL_LAWS)}, "
+                             f"got {contact_model!r}")
+        self.contact_model = contact_model
         self.gravity = _vec("gravity", gravity)
         self.rolling_model = rolling_model
         if domain is not None:
@@ -305,4 +312,5 @@ class ModelBuilder:
             max_overlap_ratio=self.max_overlap_ratio,
             pairs=dict(self.pairs),
             on_leave=self.on_leave,
+            contact_model=self.contact_model,
         )

@@ -1,10 +1,13 @@
 """Simulation: a state, a model and scheduled operations, advanced by compiled chunks.
 
-``Simulation.run`` advances the state in *chunks*: one compiled call runs thousands of
-time steps (neighbour-list rebuilds included) until the next scheduled operation, the
-end time, or an event that needs Python (a buffer to grow, a body that left the domain,
-an overlap too large). Operations (factories, writers, wall motions, user callbacks)
-run between chunks at their trigger times.
+``Simulation.run`` advances the state in *chunks*: one compiled call
+(``_chunk.run_chunk_kernel``) runs thousands of time steps (neighbour-list rebuilds
+included) until the next scheduled operation, the end time, or an event that needs
+Python (a buffer to grow, a body that left the domain, an overlap too large).
+Operations (factories, writers, wall motions, user callbacks) run between chunks at
+their trigger times. This module is the launcher: it owns the buffers (neighbour lists,
+force sums), hands the kernels the named structures of ``_arrays.py`` and the laws'
+parameter tuples of ``_laws.py``, and answers their status codes.
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demcal.dem import _arrays as A
+from demcal.dem._laws import law_params
 from demcal.dem.errors import SimulationError
-from demcal.dem.model import ROLLING_MODELS, Model
+from demcal.dem.model import Model
 from demcal.dem.state import State
 from demcal.dem.timestep import DEFAULT_FRACTION, WARN_FRACTION
 from demcal.errors import InputError, check_range
@@ -105,12 +110,9 @@ class Simulation:
 
     def __init__(self, model: Model, dt=None, skin=None, threads=None, max_chunk_steps=5000,
                  sort_every=2000, sort_min_bodies=256):
-        from demcal.dem import _kernels as K
-
         if not isinstance(model, Model):
             raise InputError("model", "expected a Model from ModelBuilder.finalize()")
         self.model = model
-        self._K = K
         t_r = model.rayleigh_time_step()
         self.rayleigh_time_step = t_r
         if dt is None:
@@ -146,7 +148,7 @@ class Simulation:
         self.history: list[dict] = []
         self.stop_reason = None
         self.n_removed = 0
-        self._stats = None
+        self._work = None
         self._nchunk = max(1, self.threads)
         self._init_params()
         self._init_lists()
@@ -160,39 +162,34 @@ class Simulation:
 
     # --- setup --------------------------------------------------------------------------
     def _init_params(self):
-        K = self._K
         m = self.model
-        pf = np.zeros(K.N_PF)
-        pf[K.PF_DT] = self.dt
-        pf[K.PF_SKIN] = self._skin0
-        pf[K.PF_SKIN_MIN], pf[K.PF_SKIN_MAX] = self._skin_range
-        pf[K.PF_SKIN_K] = SKIN_COST_RATIO
-        pf[K.PF_GX:K.PF_GZ + 1] = m.gravity
-        pf[K.PF_ETA_R] = m.rolling_damping
-        pf[K.PF_MAX_OVERLAP] = m.max_overlap_ratio
         if m.domain is None:
-            pf[K.PF_LO:K.PF_LO + 3] = -np.inf
-            pf[K.PF_HI:K.PF_HI + 3] = np.inf
+            lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
         else:
-            pf[K.PF_LO:K.PF_LO + 3] = m.domain[0]
-            pf[K.PF_HI:K.PF_HI + 3] = m.domain[1]
-        pf[K.PF_RMAX] = max((float(t.radii.max()) for t in m.templates), default=1e-3)
-        pi = np.zeros(K.N_PI, np.int64)
-        pi[K.PI_ROLL] = ROLLING_MODELS[m.rolling_model]
-        pi[K.PI_CLIP] = int(m.clip_normal_force)
-        pi[K.PI_FORCE_REBUILD] = 1
-        self._pf = pf
-        self._pi = pi
+            lo, hi = (np.array(x, dtype=np.float64) for x in m.domain)
+        skin_min, skin_max = self._skin_range
+        g = [float(x) for x in m.gravity]
+        self._params = A.Params(
+            dt=float(self.dt), gx=g[0], gy=g[1], gz=g[2], domain_lo=lo, domain_hi=hi,
+            max_overlap=float(m.max_overlap_ratio),
+            r_max=max((float(t.radii.max()) for t in m.templates), default=1e-3),
+            skin_min=float(skin_min), skin_max=float(skin_max), skin_k=SKIN_COST_RATIO)
+        book = np.zeros(A.N_BOOK, np.int64)
+        book[A.BOOK_FORCE_REBUILD] = 1
+        self._run = A.RunState(time=self.state.time, step=self.state.steps,
+                               skin=np.array([self._skin0]), wall_disp=np.zeros(1), book=book)
+        self._normal, self._rolling = law_params(m)
         tb = m.tables
-        self._tables = tuple(np.ascontiguousarray(tb[k]) for k in
-                             ("e_star", "g_star", "damp", "mu_s", "mu_r"))
+        self._tables = A.Tables(*(np.ascontiguousarray(tb[k]) for k in A.Tables._fields))
 
     def _init_lists(self, cap=1024, wcap=256):
         ns = self.state.n_spheres
-        self._row = np.zeros(ns + 1, np.int64)
-        self._wrow = np.zeros(ns + 1, np.int64)
-        self._o_row = np.zeros(ns + 1, np.int64)
-        self._ow_row = np.zeros(ns + 1, np.int64)
+        rows = [np.zeros(ns + 1, np.int64) for _ in range(4)]
+        empty = A.ContactList(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 6)),
+                              np.zeros(0, np.uint8))
+        self._pairs, self._old_pairs, self._wlist, self._old_walls = (
+            empty._replace(row=r) for r in rows)
+        self._wgap = np.zeros(0)
         self._alloc_slots(cap, wcap)
         self._chunk = np.zeros(self._nchunk + 1, np.int64)
         self._bchunk = np.zeros(self._nchunk + 1, np.int64)
@@ -200,31 +197,30 @@ class Simulation:
         self._alloc_work()
 
     def _alloc_slots(self, cap, wcap, keep=False):
-        def grow(name, shape, dtype):
-            new = np.zeros(shape, dtype)
-            if keep and hasattr(self, name):
-                old = getattr(self, name)
+        """Room for ``cap`` pair and ``wcap`` wall slots (the contents kept if ``keep``)."""
+        def grow(old, n, shape=()):
+            new = np.zeros((n, *shape), old.dtype)
+            if keep:
                 new[: len(old)] = old
-            setattr(self, name, new)
+            return new
 
-        for p in ("", "o_"):
-            grow(f"_{p}nbr", cap, np.int32)
-            grow(f"_{p}hist", (cap, 6), np.float64)
-            grow(f"_{p}touch", cap, np.uint8)
-        for p in ("", "o"):
-            grow(f"_{p}wnbr" if p == "" else "_ow_nbr", wcap, np.int32)
-            grow(f"_{p}whist" if p == "" else "_ow_hist", (wcap, 6), np.float64)
-            grow(f"_{p}wtouch" if p == "" else "_ow_touch", wcap, np.uint8)
-        grow("_wgap", wcap, np.float64)
+        def grown(lst, n):
+            return lst._replace(nbr=grow(lst.nbr, n), hist=grow(lst.hist, n, (6,)),
+                                touch=grow(lst.touch, n))
+
+        self._pairs = grown(self._pairs, cap)
+        self._old_pairs = grown(self._old_pairs, cap)
+        self._wlist = grown(self._wlist, wcap)
+        self._old_walls = grown(self._old_walls, wcap)
+        self._wgap = grow(self._wgap, wcap)
 
     def _alloc_work(self):
         ns = self.state.n_spheres
         nc = self._nchunk
         # per-body force, torque, rolling torque and stick capacity of each chunk
-        self._acc = np.zeros((nc, self.state.n_bodies, self._K.N_ACC))
-        if getattr(self, "_stats", None) is None or self._stats.shape[0] != nc:
-            self._stats = np.zeros((nc, self._K.N_STAT))  # kept: diagnostics read it
-        self._counts = np.zeros(ns, np.int64)
+        acc = np.zeros((nc, self.state.n_bodies, A.N_ACC))
+        stats = self._work.stats if self._work is not None else np.zeros((nc, A.N_STAT))
+        self._work = A.Work(acc, stats, np.zeros(ns, np.int64))  # stats kept: diagnostics
 
     # --- bodies -------------------------------------------------------------------------
     def add_bodies(self, template_ids, positions, quats=None, velocities=None, omegas=None,
@@ -269,44 +265,46 @@ class Simulation:
 
     def _save_list(self):
         """The current lists, in the current indexing (or the pending old ones)."""
-        K = self._K
-        if self._pi[K.PI_FORCE_REBUILD] == 2:
-            # a change is pending: the old list is already in the o_* buffers
-            ns_old = int(self._pi[K.PI_NOLD])
-            src = (self._o_row, self._o_nbr, self._o_hist, self._o_touch,
-                   self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch)
+        book = self._run.book
+        if book[A.BOOK_FORCE_REBUILD] == 2:
+            # a change is pending: the old list is already in the old buffers
+            ns_old = int(book[A.BOOK_NOLD])
+            pairs, walls = self._old_pairs, self._old_walls
             remap = self._old_of_new
         else:
             ns_old = self.state.n_spheres
-            src = (self._row, self._nbr, self._hist, self._touch,
-                   self._wrow, self._wnbr, self._whist, self._wtouch)
+            pairs, walls = self._pairs, self._wlist
             remap = None
-        n_slot = int(src[0][ns_old])
-        n_wslot = int(src[4][ns_old])
-        return (ns_old, src[0][: ns_old + 1].copy(), src[4][: ns_old + 1].copy(),
-                tuple(a[:n_slot].copy() for a in src[1:4]),
-                tuple(a[:n_wslot].copy() for a in src[5:8]), remap)
+
+        def taken(lst):  # rows and slots of the ns_old spheres, copied
+            n = int(lst.row[ns_old])
+            return A.ContactList(lst.row[: ns_old + 1].copy(), lst.nbr[:n].copy(),
+                                 lst.hist[:n].copy(), lst.touch[:n].copy())
+
+        return ns_old, taken(pairs), taken(walls), remap
 
     def _restore_list(self, saved, old_of_new):
-        """Put the saved list in the o_* buffers; the next step rebuilds and carries the
+        """Put the saved list in the old buffers; the next step rebuilds and carries the
         history through ``old_of_new`` (new sphere -> old sphere index, -1 = new)."""
-        K = self._K
-        ns_old, o_row, ow_row, pairs, wpairs, remap = saved
+        ns_old, pairs, walls, remap = saved
         if remap is not None:  # compose with the pending remap
             old_of_new = np.where(old_of_new >= 0, remap[np.maximum(old_of_new, 0)], -1)
         ns = self.state.n_spheres
-        self._row = np.zeros(ns + 1, np.int64)
-        self._wrow = np.zeros(ns + 1, np.int64)
-        self._o_row = np.zeros(max(ns, ns_old) + 1, np.int64)
-        self._ow_row = np.zeros(max(ns, ns_old) + 1, np.int64)
-        self._o_row[: ns_old + 1] = o_row
-        self._ow_row[: ns_old + 1] = ow_row
-        n, nw = len(pairs[0]), len(wpairs[0])
-        self._o_nbr[:n], self._o_hist[:n], self._o_touch[:n] = pairs
-        self._ow_nbr[:nw], self._ow_hist[:nw], self._ow_touch[:nw] = wpairs
+
+        def restored(buf, lst):  # buf's slot buffers with lst's slots, rows for ns spheres
+            row = np.zeros(max(ns, ns_old) + 1, np.int64)
+            row[: ns_old + 1] = lst.row
+            n = len(lst.nbr)
+            buf.nbr[:n], buf.hist[:n], buf.touch[:n] = lst.nbr, lst.hist, lst.touch
+            return buf._replace(row=row)
+
+        self._pairs = self._pairs._replace(row=np.zeros(ns + 1, np.int64))
+        self._wlist = self._wlist._replace(row=np.zeros(ns + 1, np.int64))
+        self._old_pairs = restored(self._old_pairs, pairs)
+        self._old_walls = restored(self._old_walls, walls)
         self._old_of_new = np.ascontiguousarray(old_of_new, dtype=np.int64)
-        self._pi[K.PI_NOLD] = ns_old
-        self._pi[K.PI_FORCE_REBUILD] = 2
+        self._run.book[A.BOOK_NOLD] = ns_old
+        self._run.book[A.BOOK_FORCE_REBUILD] = 2
 
     def sort_bodies(self, order=None):
         """Reorder the bodies now, keeping every contact history; ``state.body_id`` stays.
@@ -326,7 +324,7 @@ class Simulation:
         ok = np.all(np.isfinite(p), axis=1)
         lo = p[ok].min(axis=0) if ok.any() else np.zeros(3)
         ext = (p[ok].max(axis=0) - lo) if ok.any() else np.ones(3)
-        h = 2.0 * (2.0 * float(self._pf[self._K.PF_RMAX]) + self._skin0)
+        h = 2.0 * (2.0 * self._params.r_max + self._skin0)
         c = np.floor((np.where(ok[:, None], p, lo) - lo) / h).astype(np.int64)
         ax = np.argsort(ext)  # ascending: lexsort takes its last key as the primary
         order = np.lexsort((c[:, ax[0]], c[:, ax[1]], c[:, ax[2]]))
@@ -362,19 +360,22 @@ class Simulation:
     @property
     def skin(self) -> float:
         """The Verlet skin [m] of the current neighbour lists."""
-        return float(self._pf[self._K.PF_SKIN])
+        return float(self._run.skin[0])
 
     @property
     def t(self) -> float:
-        return float(self._pf[self._K.PF_T])
+        """Simulated time [s] (the state's clock, ``state.t``)."""
+        return self.state.t
 
     @property
     def step_count(self) -> int:
-        return int(self._pi[self._K.PI_NSTEP])
+        """Time steps taken (``state.step_count``)."""
+        return self.state.step_count
 
     @property
     def n_rebuilds(self) -> int:
-        return int(self._pi[self._K.PI_NREBUILD])
+        """Neighbour-list builds so far."""
+        return int(self._run.book[A.BOOK_NREBUILD])
 
     def _due_ops(self, final=False):
         eps = 0.5 * self.dt
@@ -405,27 +406,17 @@ class Simulation:
         return t_next, s_next
 
     # --- running ------------------------------------------------------------------------
-    def _packs(self):
+    def _structures(self):
+        """The named structures of the kernels (``_arrays.py``), views of the state, the
+        walls and the buffers, matched by field name."""
         st = self.state
         wa = st.walls
-        K = self._K
-        ext = self._group_extent()
-        bodies = (st.body_pos, st.body_vel, st.body_quat_principal, st.body_angmom,
-                  st.body_omega, st.body_mass, st.body_inertia, st.body_imin, st.body_first,
-                  st.body_count, st.body_fixed, st.body_force, st.body_torque, st.body_disp2)
-        spheres = (st.sphere_body, st.sphere_material, st.sphere_local, st.sphere_radius,
-                   st.sphere_pos, st.sphere_vel, st.sphere_arm, st.sphere_ref,
-                   self._old_of_new)
-        walls = (wa.wall_kind, wa.wall_geom, wa.wall_material, wa.wall_group, wa.group_origin,
-                 wa.group_quat, wa.group_pivot, wa.group_vel, wa.group_omega, wa.group_motion,
-                 wa.group_angle, ext)
-        lists = (self._row, self._nbr, self._hist, self._touch, self._o_row, self._o_nbr,
-                 self._o_hist, self._o_touch, self._wrow, self._wnbr, self._whist,
-                 self._wtouch, self._ow_row, self._ow_nbr, self._ow_hist, self._ow_touch,
-                 self._chunk, self._bchunk, self._wgap)
-        work = (self._acc, self._stats, self._counts)
-        del K
-        return bodies, spheres, walls, lists, work
+        bodies = A.Bodies(*(getattr(st, f) for f in A.Bodies._fields))
+        spheres = A.Spheres(*(getattr(st, f) for f in A.Spheres._fields))
+        walls = A.Walls(*(getattr(wa, f) for f in A.Walls._fields[:-1]), self._group_extent())
+        lists = A.Lists(self._pairs, self._old_pairs, self._wlist, self._old_walls, self._wgap,
+                        self._old_of_new, self._chunk, self._bchunk)
+        return bodies, spheres, walls, lists
 
     def _group_extent(self):
         """Distance bound [m] from each group's pivot to any wall point near a sphere."""
@@ -451,31 +442,35 @@ class Simulation:
         st = self.state
         if st.n_bodies == 0:
             return
-        self._K.kinematics_kernel(st.body_pos, st.body_vel, st.body_quat_principal,
-                                  st.body_angmom, st.body_inertia, st.body_first,
-                                  st.body_count, st.sphere_local, st.sphere_ref, st.sphere_pos,
-                                  st.sphere_vel, st.sphere_arm, st.body_omega, st.body_disp2,
-                                  0.0, np.zeros(st.n_bodies))  # no look-ahead: the chunk adds it
+        from demcal.dem._integrate import kinematics_kernel
+
+        bodies = A.Bodies(*(getattr(st, f) for f in A.Bodies._fields))
+        spheres = A.Spheres(*(getattr(st, f) for f in A.Spheres._fields))
+        # no look-ahead: the chunk adds it
+        kinematics_kernel(bodies, spheres, 0.0, np.zeros(st.n_bodies), self._nchunk)
 
     def _run_chunk(self, n_steps, t_stop):
-        K = self._K
+        from demcal.dem._chunk import run_chunk_kernel
+
+        st = self.state
         while True:
-            if self.state.n_spheres == 0:
+            if st.n_spheres == 0:
                 # nothing to integrate: only the clock and the walls advance
                 n = max(0, min(n_steps, int(round((t_stop - self.t) / self.dt))))
-                wa = self.state.walls
+                wa = st.walls
                 for _ in range(n):
                     if wa.n_groups:
                         wa.advance(self.t, self.dt)
-                    self._pf[K.PF_T] += self.dt
-                    self._pi[K.PI_NSTEP] += 1
-                return n, K.STATUS_OK if n == n_steps else K.STATUS_STOP_TIME, 0
-            done, status, info = K.run_chunk_kernel(n_steps, t_stop, self._pf, self._pi,
-                                                    self._tables, *self._packs())
-            if status == K.STATUS_OVERFLOW:
-                self._alloc_slots(int(1.5 * info) + 64, len(self._wnbr), keep=True)
-            elif status == K.STATUS_WALL_OVERFLOW:
-                self._alloc_slots(len(self._nbr), int(1.5 * info) + 64, keep=True)
+                    st.time[0] += self.dt
+                    st.steps[0] += 1
+                return n, A.STATUS_OK if n == n_steps else A.STATUS_STOP_TIME, 0
+            done, status, info = run_chunk_kernel(
+                n_steps, t_stop, self._normal, self._rolling, self._params, self._run,
+                self._tables, *self._structures(), self._work)
+            if status == A.STATUS_OVERFLOW:
+                self._alloc_slots(int(1.5 * info) + 64, len(self._wlist.nbr), keep=True)
+            elif status == A.STATUS_WALL_OVERFLOW:
+                self._alloc_slots(len(self._pairs.nbr), int(1.5 * info) + 64, keep=True)
             else:
                 return done, status, info
             n_steps -= done
@@ -487,7 +482,6 @@ class Simulation:
         after each chunk. Raises :class:`SimulationError` (with a clear reason) when an
         overlap exceeds ``max_overlap_ratio`` or a body leaves the domain.
         """
-        K = self._K
         t_end = check_range("t_end", t_end, 0.0)
         configure_threading(self.threads)
         t0 = time.perf_counter()
@@ -502,14 +496,14 @@ class Simulation:
             self._maybe_sort()
             done, status, info = self._run_chunk(n, t_next)
             self._refresh_kinematics()
-            if status == K.STATUS_OVERLAP:
-                ov = float(self._stats[:, 0].max())
+            if status == A.STATUS_OVERLAP:
+                ov = float(self._work.stats[:, 0].max())
                 self.stop_reason = (
                     f"overlap/radius {ov:.3g} exceeds max_overlap_ratio "
                     f"{self.model.max_overlap_ratio:g} at t = {self.t:.6g} s: the time step "
                     f"(dt = {self.dt:.3g} s) is too large or the contact too soft")
                 raise SimulationError(self.stop_reason)
-            if status == K.STATUS_LEFT and self.model.on_leave == "remove":
+            if status == A.STATUS_LEFT and self.model.on_leave == "remove":
                 lo, hi = self.model.domain if self.model.domain else (None, None)
                 p = self.state.body_pos
                 out = ~np.all(np.isfinite(p), axis=1)
@@ -517,8 +511,8 @@ class Simulation:
                     out |= np.any(p < lo, axis=1) | np.any(p > hi, axis=1)
                 self.remove_bodies(np.nonzero(out)[0])
                 self.n_removed += int(out.sum())
-                status = K.STATUS_OK
-            if status == K.STATUS_LEFT:
+                status = A.STATUS_OK
+            if status == A.STATUS_LEFT:
                 p = self.state.body_pos[info]
                 self.stop_reason = (f"body {info} left the domain at t = {self.t:.6g} s "
                                     f"(position {np.array2string(p, precision=4)} m)")
@@ -543,14 +537,15 @@ class Simulation:
         st = self.state
         et, er = st.kinetic_energy()
         nb = st.n_bodies
-        npair = float(self._stats[:, 1].sum())
+        stats = self._work.stats
+        npair = float(stats[:, 1].sum())
         return {
             "t": self.t,
             "kinetic_translational": et,
             "kinetic_rotational": er,
-            "max_overlap_ratio": float(self._stats[:, 0].max()) if nb else 0.0,
+            "max_overlap_ratio": float(stats[:, 0].max()) if nb else 0.0,
             "coordination": 2.0 * npair / nb if nb else 0.0,
-            "wall_contacts": int(self._stats[:, 2].sum()),
+            "wall_contacts": int(stats[:, 2].sum()),
             "n_bodies": nb,
             "n_spheres": st.n_spheres,
             "steps": self.step_count,

@@ -10,12 +10,22 @@ from demcal.dem.rotation import quat_conj, quat_mul, quat_to_matrix
 class State:
     """Struct of arrays. Bodies (nb) then spheres (ns); spheres of a body are contiguous.
 
+    Clock
+    -----
+    :attr:`t` [s] simulated time and :attr:`step_count`, held in ``time`` (1,) float64
+    and ``steps`` (1,) int64, which the compiled chunk runner advances in place.
+
     Bodies
     ------
+    Orientations are unit quaternions (w, x, y, z); ``a_to_b`` rotates frame-a
+    coordinates into frame-b coordinates.
     body_pos (nb, 3) [m] centre of mass; body_vel (nb, 3) [m/s];
-    body_quat_principal (nb, 4) orientation (w, x, y, z) of the principal frame;
-    :attr:`body_quat` (nb, 4) orientation of the *template* frame (the one given to
-    ``add_body``), derived; body_angmom (nb, 3) [kg m^2/s] world-frame angular momentum;
+    body_principal_to_world (nb, 4) the orientation of the principal frame (what the
+    integrator advances); body_principal_to_template (nb, 4) the template's principal
+    frame in the template frame (fixed per body, from ``Template.principal_to_template``);
+    :attr:`body_quat` (nb, 4) the orientation of the *template* frame (the one given to
+    ``add_body``), derived: principal_to_world (x) conj(principal_to_template);
+    body_angmom (nb, 3) [kg m^2/s] world-frame angular momentum;
     body_omega (nb, 3) [rad/s] (derived from the angular momentum each step);
     body_mass (nb,) [kg]; body_inertia (nb, 3) [kg m^2] principal moments;
     body_template (nb,) int; body_first, body_count (nb,) sphere range;
@@ -41,10 +51,11 @@ class State:
 
     def __init__(self):
         z3 = np.zeros((0, 3))
-        self.t = 0.0
+        self.time = np.zeros(1)
+        self.steps = np.zeros(1, np.int64)
         self.body_pos = z3.copy()
         self.body_vel = z3.copy()
-        self.body_quat_principal = np.zeros((0, 4))
+        self.body_principal_to_world = np.zeros((0, 4))
         self.body_angmom = z3.copy()
         self.body_omega = z3.copy()
         self.body_mass = np.zeros(0)
@@ -59,7 +70,7 @@ class State:
         self.body_disp2 = np.zeros(0)
         self.body_id = np.zeros(0, np.int64)
         self._next_id = 0
-        self.body_principal_quat = np.zeros((0, 4))  # template's principal -> template
+        self.body_principal_to_template = np.zeros((0, 4))
         self.sphere_body = np.zeros(0, np.int64)
         self.sphere_material = np.zeros(0, np.int32)
         self.sphere_local = z3.copy()
@@ -69,6 +80,20 @@ class State:
         self.sphere_arm = z3.copy()
         self.sphere_ref = z3.copy()
         self.walls = None
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return float(self.time[0])
+
+    @t.setter
+    def t(self, value):
+        self.time[0] = float(value)
+
+    @property
+    def step_count(self) -> int:
+        """Time steps taken."""
+        return int(self.steps[0])
 
     @property
     def n_bodies(self) -> int:
@@ -83,7 +108,7 @@ class State:
         """(nb, 4) orientation of each body's template frame (w, x, y, z); a copy."""
         if self.n_bodies == 0:
             return np.zeros((0, 4))
-        return quat_mul(self.body_quat_principal, quat_conj(self.body_principal_quat))
+        return quat_mul(self.body_principal_to_world, quat_conj(self.body_principal_to_template))
 
     def set_body_velocity(self, index, velocity=None, omega=None):
         """Set the velocity [m/s] and/or angular velocity [rad/s] of bodies ``index``."""
@@ -93,7 +118,7 @@ class State:
         if omega is not None:
             w = np.broadcast_to(np.asarray(omega, dtype=np.float64), (len(idx), 3))
             for k, b in enumerate(idx):
-                r = quat_to_matrix(self.body_quat_principal[b])
+                r = quat_to_matrix(self.body_principal_to_world[b])
                 self.body_angmom[b] = r @ (self.body_inertia[b] * (r.T @ w[k]))
                 self.body_omega[b] = w[k]
 
@@ -104,7 +129,7 @@ class State:
         er = 0.5 * float(np.sum(np.einsum("ij,ij->i", self.body_angmom, self.body_omega)))
         return et, er
 
-    _BODY_FIELDS = ("body_pos", "body_vel", "body_quat_principal", "body_principal_quat",
+    _BODY_FIELDS = ("body_pos", "body_vel", "body_principal_to_world", "body_principal_to_template",
                     "body_angmom", "body_omega", "body_mass", "body_inertia", "body_imin",
                     "body_template", "body_count", "body_fixed", "body_force", "body_torque",
                     "body_disp2", "body_id")
@@ -172,7 +197,7 @@ class State:
         fixed = np.zeros(n, np.int8) if fixed is None else np.asarray(fixed, np.int8)
         nb0 = self.n_bodies
         ns0 = self.n_spheres
-        pq = np.array([templates[t].principal_quat for t in template_ids]).reshape(n, 4)
+        pq = np.array([templates[t].principal_to_template for t in template_ids]).reshape(n, 4)
         qint = quat_mul(quats, pq)
         mass = np.array([templates[t].mass for t in template_ids])
         inertia = np.array([templates[t].inertia for t in template_ids]).reshape(n, 3)
@@ -184,8 +209,8 @@ class State:
             angmom[k] = r @ (inertia[k] * (r.T @ omegas[k]))
         self._append("body_pos", positions)
         self._append("body_vel", velocities)
-        self._append("body_quat_principal", qint)
-        self._append("body_principal_quat", pq)
+        self._append("body_principal_to_world", qint)
+        self._append("body_principal_to_template", pq)
         self._append("body_angmom", angmom)
         self._append("body_omega", omegas)
         self._append("body_mass", mass)
