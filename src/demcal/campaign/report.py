@@ -176,10 +176,6 @@ def fig_validation(result, plate, v, path):
 
 
 # ----------------------------------------------------------------------------- text
-def _table(head, rows):
-    return head, rows
-
-
 def _md_table(head, rows):
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]

@@ -14,7 +14,6 @@ study's tables (``*_mm``); angles in degrees; contact coefficients dimensionless
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -913,7 +912,3 @@ def dump_study(study: Study) -> str:
     import tomli_w
 
     return tomli_w.dumps(study.to_dict())
-
-
-def is_finite(x: float) -> bool:
-    return math.isfinite(float(x))
