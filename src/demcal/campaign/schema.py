@@ -25,6 +25,9 @@ from demcal.errors import check_range as _check_range
 PROPERTIES = ("static_friction", "restitution", "rolling_friction")
 STAGE_NAMES = ("screening", "steepest_ascent", "box_behnken", "validation")
 PB_RUNS = (8, 12, 16, 20, 24)
+#: names of the built-in presets (defined in :mod:`demcal.campaign.presets`, which imports
+#: this module: the names alone are here, so that the two do not import each other)
+BUILTIN_PRESETS = ("faithful", "quick")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -822,10 +825,8 @@ class Study:
         presets_d = d.get("presets", {})
         _take(presets_d, "presets", set(presets_d) if isinstance(presets_d, dict) else set())
         presets = {k: Preset.from_dict(k, v, f"presets.{k}") for k, v in presets_d.items()}
-        from demcal.campaign.presets import BUILTIN
-
         preset = _str(head, "preset", "study", "faithful")
-        if preset not in presets and preset not in BUILTIN:
+        if preset not in presets and preset not in BUILTIN_PRESETS:
             raise InputError("study.preset", f"unknown preset {preset!r}")
         alpha = _num(design, "alpha", "design", 0.05, lo=0.0, hi=1.0, lo_open=True,
                      hi_open=True)
