@@ -85,3 +85,13 @@ def parse_override(text: str) -> tuple[str, str, float]:
     else:
         v = check_range(f"{pair}.{prop}", value.strip(), 0.0, finite=True)
     return pair, prop, v
+
+
+def parse_sets(texts: list[str] | None) -> dict[str, float]:
+    """Several ``--set`` texts, each checked by :func:`parse_override`:
+    ``["wheat-steel.restitution=0.45", ...]`` -> ``{"wheat-steel.restitution": 0.45}``."""
+    out = {}
+    for t in texts or []:
+        pair, prop, v = parse_override(t)
+        out[f"{pair}.{prop}"] = v
+    return out

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from demcal.defaults import PAIRS, pair_name, parse_override
+from demcal.defaults import PAIRS, pair_name, parse_override, parse_sets
 from demcal.errors import InputError, check_range
 
 
@@ -24,6 +24,14 @@ def test_parse_override_roundtrip():
 def test_parse_override_errors_name_the_valid_choices(text, needle):
     with pytest.raises(InputError, match=needle):
         parse_override(text)
+
+
+def test_parse_sets_checks_each_and_keys_them_by_pair_and_property():
+    assert parse_sets(["wheat-steel.restitution=0.45", "wheat-wheat.static_friction=0.6"]) \
+        == {"wheat-steel.restitution": 0.45, "wheat-wheat.static_friction": 0.6}
+    assert parse_sets(None) == {}
+    with pytest.raises(InputError, match="wheat-steel.restitution"):
+        parse_sets(["wheat-steel.restitution=1.5"])
 
 
 def test_pair_name_puts_the_particle_first():

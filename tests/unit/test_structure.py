@@ -27,7 +27,7 @@ KNOWN_CYCLES: set[frozenset[str]] = {
 KNOWN_BIG = {"campaign/bayes.py run", "imaging/pile.py pile_angle",
              "virtual/repose.py run_repose"}
 #: private names imported across packages, known and being mended
-KNOWN_PRIVATE = {"cli/virtual.py demcal.virtual._common"}
+KNOWN_PRIVATE: set[str] = set()
 
 
 def _sources():

@@ -59,7 +59,7 @@ def _print(res, as_json: bool, keys: list[str]) -> None:
 
 
 def main(argv: list[str]) -> int:
-    from demcal.virtual._common import parse_sets
+    from demcal.defaults import parse_sets
 
     p = argparse.ArgumentParser(prog="demcal virtual", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -40,17 +40,6 @@ def resolve_pairs(pairs: Mapping | None = None) -> dict[str, dict[str, float]]:
     return out
 
 
-def parse_sets(texts: list[str] | None) -> dict[str, float]:
-    """``["wheat-steel.restitution=0.45", ...]`` -> ``{"wheat-steel.restitution": 0.45}``."""
-    from demcal.defaults import parse_override
-
-    out = {}
-    for t in texts or []:
-        pair, prop, v = parse_override(t)
-        out[f"{pair}.{prop}"] = v
-    return out
-
-
 def check_plate(plate: str) -> str:
     if plate not in PLATES:
         raise InputError("plate", f"unknown plate material {plate!r}; valid: {', '.join(PLATES)}")
