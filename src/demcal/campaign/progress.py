@@ -30,8 +30,9 @@ def _fmt_s(s: float) -> str:
     return f"{s // 3600:.0f}h{(s % 3600) // 60:02.0f}m"
 
 
-class Progress:
-    """Progress reporter. ``stream=None`` silences it (tests)."""
+class CampaignProgress:
+    """The campaign's progress lines: per stage, per run, time left (one simulation's own
+    lines are the virtual tests' ``Progress``). ``stream=None`` silences it (tests)."""
 
     def __init__(self, progress_dir: str | os.PathLike, workers: int = 1, stream=sys.stderr,
                  interval: float = 10.0):

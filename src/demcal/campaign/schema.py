@@ -140,8 +140,10 @@ def check_property(field_name: str, prop: str, value: float) -> float:
 
 # --------------------------------------------------------------------------- objects
 @dataclass(frozen=True)
-class Material:
-    """A material's elastic properties: shear modulus G [Pa], Poisson's ratio, density [kg/m3]."""
+class MaterialSpec:
+    """A ``[materials.NAME]`` table: shear modulus G [Pa], Poisson's ratio, density [kg/m3].
+
+    (The engine's own material is :class:`demcal.dem.Material`.)"""
 
     name: str
     shear_modulus: float
@@ -161,7 +163,7 @@ class Material:
         }
 
     @classmethod
-    def from_dict(cls, name: str, d: dict, where: str) -> Material:
+    def from_dict(cls, name: str, d: dict, where: str) -> MaterialSpec:
         _take(d, where, {"shear_modulus", "poisson_ratio", "density"})
         return cls(
             name=name,
@@ -706,7 +708,7 @@ class Study:
 
     name: str
     title: str
-    materials: dict[str, Material]
+    materials: dict[str, MaterialSpec]
     particle: str
     grain: Grain
     bench: dict[str, BenchPair]
@@ -779,7 +781,7 @@ class Study:
         _take(mats_d, "materials", set(mats_d) if isinstance(mats_d, dict) else set())
         if not mats_d:
             raise InputError("materials", "expected at least one material")
-        materials = {k: Material.from_dict(k, v, f"materials.{k}") for k, v in mats_d.items()}
+        materials = {k: MaterialSpec.from_dict(k, v, f"materials.{k}") for k, v in mats_d.items()}
         particle = _str(head, "particle", "study", "wheat")
         if particle not in materials:
             raise InputError("study.particle", f"{particle!r} is not among the materials")

@@ -43,7 +43,7 @@ import numpy as np
 from demcal.errors import DemcalError
 
 from .presets import apply_preset
-from .progress import Progress
+from .progress import CampaignProgress
 from .schema import PROPERTIES, Study, check_property
 from .store import Store, canonical, input_hash
 from .tasks import accepts, execute_run, get_test
@@ -102,7 +102,7 @@ class Campaign:
         self.test.check_options(self.study.virtual_test.options)  # before any run
         self.engine_version = self.test.engine_version()
         self.out_dir = Path(self.out_dir)
-        self.progress = Progress(
+        self.progress = CampaignProgress(
             self.out_dir / "progress", workers=getattr(self.executor, "workers", 1),
             stream=self.stream, interval=self.progress_interval,
         )
