@@ -76,9 +76,9 @@ def test_the_apparatus_enters_every_run_key(tmp_path):
     for study in (s, other):
         c = Campaign(study, Store(tmp_path / f"{len(keys)}.sqlite"), LocalExecutor(1),
                      out_dir=tmp_path / "out")
-        spec = c.spec("screening", "p1", 0, 0, "steel", {"wheat-steel.restitution": 0.4})
+        spec = c.runner.spec("screening", "p1", 0, 0, "steel", {"wheat-steel.restitution": 0.4})
         keys.append(spec.hash)
         assert spec.inputs["apparatus"] == study.virtual_test.apparatus
-        assert c._kwargs(spec)["apparatus"] == study.virtual_test.apparatus
+        assert c.runner.kwargs(spec)["apparatus"] == study.virtual_test.apparatus
     assert keys[0] != keys[1]
     assert replace(s.virtual_test, apparatus={}) != s.virtual_test

@@ -24,8 +24,7 @@ KNOWN_CYCLES: set[frozenset[str]] = {
     frozenset({"demcal.campaign.report", "demcal.campaign.bayes_report"}),
 }
 #: functions over the limits, known and being mended: none may be added
-KNOWN_BIG = {"campaign/bayes.py run", "imaging/pile.py pile_angle",
-             "virtual/repose.py run_repose"}
+KNOWN_BIG = {"imaging/pile.py pile_angle", "virtual/repose.py run_repose"}
 #: private names imported across packages, known and being mended
 KNOWN_PRIVATE: set[str] = set()
 

@@ -6,7 +6,11 @@ Importing this package is light; the names below are loaded on first use.
   :func:`load_study`, :func:`dump_study`
 - :class:`Store` (``store``): one SQLite row per simulation, resume and reuse
 - :class:`LocalExecutor`, :class:`DaskExecutor`, :class:`SerialExecutor` (``executors``)
-- :class:`Campaign` (``workflow``): the study's workflow; :func:`plan`
+- :class:`Campaign` (``workflow``): the study's route, its stages in ``stages`` (one
+  module each, a frozen outcome each); :func:`plan`; ``BayesCampaign`` (``bayes``)
+- :class:`Runner` (``runner``): one invocation's store, executor and decision log;
+  :func:`run_seed`, the one seed rule
+- :class:`CampaignResult` (``results``): the typed result; :func:`result_json`
 - :func:`write_report` (``report``), :func:`write_exports` (``exports``)
 - :func:`apply_preset` (``presets``); :func:`register` a virtual test (``tasks``)
 """
@@ -20,7 +24,9 @@ _NAMES = {
     "Store": "store",
     "LocalExecutor": "executors", "DaskExecutor": "executors",
     "SerialExecutor": "executors", "make_executor": "executors",
-    "Campaign": "workflow", "CampaignIncomplete": "workflow", "plan": "workflow",
+    "Campaign": "workflow", "CampaignIncomplete": "runner", "plan": "workflow",
+    "Runner": "runner", "run_seed": "runner",
+    "CampaignResult": "results", "result_json": "results",
     "write_report": "report", "write_exports": "exports",
     "apply_preset": "presets", "register": "tasks",
 }

@@ -46,8 +46,11 @@ import numpy as np
 
 from demcal.errors import InputError
 
+from .results import CampaignResult
+from .runner import CampaignIncomplete, jsonable, pictures, run_seed
 from .schema import _int, _num, _str, _take
-from .workflow import Campaign, CampaignIncomplete, _jsonable, _pictures
+from .stages import PlateValidation, Point
+from .workflow import Campaign
 
 PRIORS = ("uniform", "bench")
 AGREEMENT = ("tost", "mean")
@@ -258,8 +261,13 @@ def plan(study, preset=None, workers=1) -> dict:
 
 
 class BayesCampaign(Campaign):
-    """One invocation of the Bayesian route (same constructor as :class:`Campaign`)."""
+    """One invocation of the Bayesian route (same constructor as :class:`Campaign`).
 
+    The route on the same :class:`~demcal.campaign.runner.Runner` (store, executor,
+    decision log) and the same result as the study's route, with its own section
+    (``bayes``) in place of the stages'."""
+
+    method = "bayes"
     LABEL = "bayesian calibration"  # the final table's source of the calibrated values
 
     def _round(self, coded: np.ndarray) -> np.ndarray:
@@ -278,11 +286,13 @@ class BayesCampaign(Campaign):
         for x in X:
             j = len(self.points)
             vals = self._values(x)
-            params = {**self.current, **vals}
+            params = {**self.point.values, **vals}
             hs = []
             for ti, t in enumerate(r["targets"]):
-                seed = r["cfg"].seed + 100000 * ti + j
-                s = self.spec(stage, f"p{j}", 0, seed, t.plate, params)
+                # each point is simulated once per target: its index takes the place of
+                # the replicate in the seed rule (the design point stays 0)
+                s = self.runner.spec(stage, f"p{j}", 0, run_seed(r["cfg"].seed, ti, 0, j),
+                                     t.plate, params)
                 specs.append(s)
                 hs.append(s.hash)
             p = _Point(j, kind, np.asarray(x, float), vals, np.full(len(r["targets"]), np.nan),
@@ -290,7 +300,7 @@ class BayesCampaign(Campaign):
             self.points.append(p)
             pts.append(p)
         left = max(0, r["cfg"].max_simulations - self.used - len(specs))
-        resp = self.run_batch(f"bayes {kind}", specs, left)
+        resp = self.runner.run_batch(f"bayes {kind}", specs, left)
         self.used += len(specs)
         self._fill(pts, resp)
         return pts
@@ -303,10 +313,10 @@ class BayesCampaign(Campaign):
                 p.y[ti] = v if isinstance(v, int | float) and math.isfinite(v) else np.nan
         lost = [p.index for p in pts if np.isnan(p.y).any()]
         if lost:
-            self.decide("bayes", f"{len(lost)} point(s) without a measurable response: "
-                        f"{', '.join(f'p{i}' for i in lost)}",
-                        "the virtual test returned no value there (NaN); the surrogate of "
-                        "that target leaves them out", points=lost)
+            self.runner.decide("bayes", f"{len(lost)} point(s) without a measurable response: "
+                               f"{', '.join(f'p{i}' for i in lost)}",
+                               "the virtual test returned no value there (NaN); the surrogate "
+                               "of that target leaves them out", points=lost)
             frac = sum(np.isnan(p.y).any() for p in self.points) / len(self.points)
             if frac > self.study.max_missing:
                 raise CampaignIncomplete(
@@ -316,43 +326,28 @@ class BayesCampaign(Campaign):
 
     def _confirm(self, x: np.ndarray, k: int) -> dict:
         """Confirmation ``k`` at coded ``x``: replicates per target, t-tests and TOST."""
-        from demcal.analysis import compare_to_measurement
-
         st, r = self.study, self.r
         vals = self._values(x)
-        params = {**self.current, **vals}
+        params = {**self.point.values, **vals}
         reps = r["replicates"]
         specs = []
         for ti, t in enumerate(r["targets"]):
             for rep in range(reps):
-                seed = st.seeds.validation + 100000 * ti + 1000 * k + rep
-                specs.append(self.spec(f"bayes-confirm{k + 1}", "chosen", rep, seed, t.plate,
-                                       params, picture=True))
+                # confirmation k takes design point 10 k of the validation's seeds (k = 0:
+                # the study route's validation runs)
+                specs.append(self.runner.spec(
+                    f"bayes-confirm{k + 1}", "chosen", rep,
+                    run_seed(st.seeds.validation, ti, 10 * k, rep), t.plate, params,
+                    picture=True))
         left = max(0, r["cfg"].max_simulations - self.used - len(specs))
-        resp = self.run_batch(f"bayes confirmation {k + 1}", specs, left)
+        resp = self.runner.run_batch(f"bayes confirmation {k + 1}", specs, left)
         self.used += len(specs)
         out, agree = {}, True
         for ti, t in enumerate(r["targets"]):
             rs = resp[ti * reps:(ti + 1) * reps]
-            y = np.array([v if isinstance(v := q.get(t.response), int | float) else np.nan
-                          for q in rs], float)
-            fin = y[np.isfinite(y)]
-            if len(fin) < 2:
-                raise CampaignIncomplete(f"bayes confirmation {k + 1} on {t.name}: fewer than "
-                                         "2 measurable replicates; no test is possible")
-            tol = r["tolerances"][ti]
-            cmp = compare_to_measurement(fin, t.mean, t.sd, t.n, margin=tol, alpha=st.alpha)
-            ok = (cmp["tost"]["equivalent"] if r["cfg"].agreement == "tost"
-                  else abs(float(np.mean(fin)) - t.mean) <= tol)
-            agree &= bool(ok)
-            out[t.name] = {**cmp, "plate": t.plate, "agrees": bool(ok),
-                           "pictures": [p for q in rs for p in _pictures(q)],
-                           "responses": rs, "hashes": [s.hash for s in
-                                                       specs[ti * reps:(ti + 1) * reps]]}
-            self.decide(f"bayes confirmation {k + 1} {t.name}",
-                        f"mean {np.mean(fin):.3f} (n = {len(fin)}) vs measured {t.mean:g} +/- "
-                        f"{t.sd:g}: {'agrees' if ok else 'does not agree'} "
-                        f"({r['cfg'].agreement})", cmp["verdict"], sample=fin.tolist())
+            v, ok = self._compare(t, ti, k, rs, [s.hash for s in specs[ti * reps:(ti + 1) * reps]])
+            out[t.name] = v
+            agree &= ok
         # the replicates are data: one point per replicate, all targets
         for rep in range(reps):
             yv = np.array([
@@ -363,6 +358,28 @@ class BayesCampaign(Campaign):
                                            for ti in range(len(r["targets"]))]))
         return {"k": k + 1, "coded": x.tolist(), "values": vals, "agrees": agree,
                 "targets": out}
+
+    def _compare(self, t, ti: int, k: int, rs: list[dict], hashes: list[str]):
+        """One target's confirmation runs against its measurement: (validation, agrees)."""
+        from demcal.analysis import compare_to_measurement
+
+        cfg = self.r["cfg"]
+        y = np.array([v if isinstance(v := q.get(t.response), int | float) else np.nan
+                      for q in rs], float)
+        fin = y[np.isfinite(y)]
+        if len(fin) < 2:
+            raise CampaignIncomplete(f"bayes confirmation {k + 1} on {t.name}: fewer than "
+                                     "2 measurable replicates; no test is possible")
+        tol = self.r["tolerances"][ti]
+        cmp = compare_to_measurement(fin, t.mean, t.sd, t.n, margin=tol, alpha=self.study.alpha)
+        ok = bool(cmp["tost"]["equivalent"] if cfg.agreement == "tost"
+                  else abs(float(np.mean(fin)) - t.mean) <= tol)
+        self.runner.decide(f"bayes confirmation {k + 1} {t.name}",
+                           f"mean {np.mean(fin):.3f} (n = {len(fin)}) vs measured {t.mean:g} "
+                           f"+/- {t.sd:g}: {'agrees' if ok else 'does not agree'} "
+                           f"({cfg.agreement})", cmp["verdict"], sample=fin.tolist())
+        return PlateValidation(cmp, [p for q in rs for p in pictures(q)], rs, hashes,
+                               plate=t.plate, agrees=ok), ok
 
     def _calibrator(self):
         from demcal.analysis.bayes import BayesianCalibrator
@@ -376,30 +393,21 @@ class BayesCampaign(Campaign):
             random_state=r["cfg"].seed).fit(X, Y)
 
     # ------------------------------------------------------------------ the route
-    def run(self) -> dict:
+    def calibrate(self) -> CampaignResult:
         t0 = time.time()
         st = self.study
         r = self.r = resolve(st)
         cfg = r["cfg"]
-        facs, targets, T = r["factors"], r["targets"], len(r["targets"])
-        q = cfg.batch or self.progress.workers
+        facs, targets = r["factors"], r["targets"]
         self.points: list[_Point] = []
         self.used = 0
-        self.progress.say(
-            f"demcal calibrate --method bayes: study {st.name!r}, preset "
-            f"{self.preset_obj.name} ({self.preset_obj.label or 'as the study file sets'}), "
-            f"{len(facs)} factors, {T} target(s), at most {cfg.max_simulations} simulations, "
-            f"executor {getattr(self.executor, 'name', '?')} x{self.progress.workers}")
-        current = st.bench_parameters()
-        for f in st.factors:
-            current[f.key] = f.middle
-        self.current = current
-        self.start_point = dict(current)
+        self.say_start(f"{len(facs)} factors, {len(targets)} target(s), at most "
+                       f"{cfg.max_simulations} simulations")
+        self.point = Point.start(st)
         from demcal.analysis.bayes import space_filling
 
-        checks, confirmations = [], []
         try:
-            self.decide(
+            self.runner.decide(
                 "bayes", f"calibrating {', '.join(f.id for f in facs)} against "
                 + "; ".join(f"{t.name}: {t.response} = {t.mean:g} +/- {tol:g} (plate {t.plate})"
                             for t, tol in zip(targets, r["tolerances"], strict=True)),
@@ -407,115 +415,142 @@ class BayesCampaign(Campaign):
                 "at their middle level",
                 priors=dict(zip([f.id for f in facs], r["prior_notes"], strict=True)))
             X0 = self._round(space_filling(r["initial"], len(facs), cfg.design, cfg.seed))
-            self.decide("bayes start", f"{r['initial']} points of a "
-                        f"{'Latin hypercube' if cfg.design == 'lhs' else 'scrambled Sobol'} "
-                        f"design, {r['initial'] * T} simulations",
-                        "a space-filling start over the factor ranges (twice the number of "
-                        "factors unless bayes.initial says otherwise)")
+            self.runner.decide(
+                "bayes start", f"{r['initial']} points of a "
+                f"{'Latin hypercube' if cfg.design == 'lhs' else 'scrambled Sobol'} "
+                f"design, {r['initial'] * len(targets)} simulations",
+                "a space-filling start over the factor ranges (twice the number of "
+                "factors unless bayes.initial says otherwise)")
             self._evaluate(X0, "initial", "bayes-initial")
-            n_batch = 0
-            while True:
-                it = n_batch + len(confirmations)
-                cal = self._calibrator()
-                ch = cal.choose(it)
-                reach = cal.reachable(it)
-                out = [t.name for t, (lo, hi) in zip(targets, reach, strict=True)
-                       if not lo <= t.mean <= hi]
-                room = cfg.max_simulations - self.used
-                check = {"iteration": it, "simulations": self.used, **ch.to_dict(),
-                         "values": self._values(self._round(ch.x)),
-                         "reachable": [list(x) for x in reach], "unreachable": out,
-                         "noise_sd": [s.noise_sd_ for s in cal.surrogates_]}
-                checks.append(check)
-                words = ", ".join(f"{t.name} {m:.3f} +/- {s:.3f}" for t, m, s in
-                                  zip(targets, ch.mean, ch.sd, strict=True))
-                confirm, why = False, ""
-                just_failed = bool(confirmations) and confirmations[-1]["batches"] == n_batch
-                if out:
-                    confirm = True
-                    why = ("the surrogates show " + "; ".join(
-                        f"{t.name}'s target {t.mean:g} outside the range the factor ranges can "
-                        f"reach ({lo:.3f} to {hi:.3f}, mu +/- 3 SD over the box)"
-                        for t, (lo, hi) in zip(targets, reach, strict=True) if t.name in out)
-                        + "; confirming at the point nearest it")
-                elif ch.probability >= cfg.probability and just_failed:
-                    why = (f"P = {ch.probability:.3f} >= {cfg.probability:g}, but the last "
-                           "confirmation failed and no batch has run since: a batch first (the "
-                           "chosen point moved by its replicates only; on the synthetic "
-                           "problems, confirming there again at once spent the budget on "
-                           "near-identical points)")
-                elif ch.probability >= cfg.probability:
-                    confirm = True
-                    why = (f"P(every target within its tolerance) = {ch.probability:.3f} >= "
-                           f"{cfg.probability:g} at the chosen point")
-                elif room < (1 + r["replicates"]) * T:
-                    confirm = True
-                    why = (f"the budget ({room} simulations left) holds no further point and "
-                           "a confirmation; confirming at the best point")
-                self.decide(f"bayes check {it + 1}",
-                            "chosen point " + ", ".join(f"{k} = {v:.4g}" for k, v in
-                                                        check["values"].items())
-                            + f": P = {ch.probability:.3f} ({words})",
-                            why or f"P < {cfg.probability:g}: a batch",
-                            probability=ch.probability, reachable=reach, simulations=self.used)
-                if confirm:
-                    c = self._confirm(self._round(ch.x), len(confirmations))
-                    c["batches"] = n_batch
-                    c["probability"] = ch.probability
-                    confirmations.append(c)
-                    room = cfg.max_simulations - self.used
-                    if c["agrees"]:
-                        stop = ("confirmed", "the confirmation runs agree with the "
-                                "measurement" + ("" if not out else
-                                                 " (although the surrogates doubted it)"))
-                        break
-                    if out:
-                        stop = ("unreachable", why.split("; confirming")[0] + "; the "
-                                "confirmation runs do not agree with the measurement")
-                        break
-                    if room < (1 + r["replicates"]) * T:
-                        stop = ("budget", f"the confirmation did not agree and the budget "
-                                f"({room} simulations left) holds no further point and "
-                                "confirmation")
-                        break
-                    continue
-                n_q = min(q, (room - r["replicates"] * T) // T)
-                n_batch += 1
-                Xn = self._round(cal.propose(n_q, it))
-                self.decide(f"bayes batch {n_batch}", f"{n_q} point(s) by expected "
-                            "feasibility aimed at the measured value(s)",
-                            (why or f"P < {cfg.probability:g}") + f"; a batch of {n_q} "
-                            "(kriging believer: each point's predicted mean is taken as "
-                            "observed before the next is chosen)",
-                            coded=Xn.tolist())
-                self._evaluate(Xn, f"batch {n_batch}", f"bayes-batch{n_batch}")
+            checks, confirmations, stop = self._iterate()
             final = self._calibrator()
             post = final.posterior(cfg.posterior_samples, 999)
         finally:
-            self.progress.close()
+            self.runner.close()
         chosen = confirmations[-1]
-        self.current.update(chosen["values"])
-        for f in st.factors:
-            self.set_by[f.key] = (self.LABEL if f in facs else
-                                  "factor middle level (not calibrated by the route)")
-        self.decide("bayes", f"stopped: {stop[0]}", stop[1],
-                    simulations=self.used, points=len(self.points))
+        calibrated = {f.key for f in facs}
+        self.point = self.point.moved(chosen["values"], self.LABEL).labelled(
+            [f.key for f in st.factors if f.key not in calibrated],
+            "factor middle level (not calibrated by the route)")
+        self.runner.decide("bayes", f"stopped: {stop[0]}", stop[1],
+                           simulations=self.used, points=len(self.points))
+        section = self._section(checks, confirmations, stop, final, post)
+        validation = dict(chosen["targets"])
+        return self.result(t0, self.point, validation, bayes=jsonable(section))
+
+    def _iterate(self) -> tuple[list, list, tuple[str, str]]:
+        """Stop checks, batches and confirmations until the route stops: the checks, the
+        confirmations and (reason, why) of the stop."""
+        r = self.r
+        cfg, T = r["cfg"], len(r["targets"])
+        q = cfg.batch or self.runner.workers
+        checks, confirmations = [], []
+        n_batch = 0
+        while True:
+            it = n_batch + len(confirmations)
+            cal = self._calibrator()
+            ch, check, confirm, why, out = self._check(cal, it, n_batch, confirmations)
+            checks.append(check)
+            if confirm:
+                c = self._confirm(self._round(ch.x), len(confirmations))
+                c["batches"] = n_batch
+                c["probability"] = ch.probability
+                confirmations.append(c)
+                room = cfg.max_simulations - self.used
+                if c["agrees"]:
+                    return checks, confirmations, (
+                        "confirmed", "the confirmation runs agree with the measurement"
+                        + ("" if not out else " (although the surrogates doubted it)"))
+                if out:
+                    return checks, confirmations, (
+                        "unreachable", why.split("; confirming")[0] + "; the confirmation "
+                        "runs do not agree with the measurement")
+                if room < (1 + r["replicates"]) * T:
+                    return checks, confirmations, (
+                        "budget", f"the confirmation did not agree and the budget ({room} "
+                        "simulations left) holds no further point and confirmation")
+                continue
+            room = cfg.max_simulations - self.used
+            n_q = min(q, (room - r["replicates"] * T) // T)
+            n_batch += 1
+            Xn = self._round(cal.propose(n_q, it))
+            self.runner.decide(f"bayes batch {n_batch}", f"{n_q} point(s) by expected "
+                               "feasibility aimed at the measured value(s)",
+                               (why or f"P < {cfg.probability:g}") + f"; a batch of {n_q} "
+                               "(kriging believer: each point's predicted mean is taken as "
+                               "observed before the next is chosen)",
+                               coded=Xn.tolist())
+            self._evaluate(Xn, f"batch {n_batch}", f"bayes-batch{n_batch}")
+
+    def _check(self, cal, it: int, n_batch: int, confirmations: list):
+        """Stop check ``it``: the chosen point, its record, whether to confirm now, why,
+        and the targets the factor ranges cannot reach."""
+        r = self.r
+        cfg, targets, T = r["cfg"], r["targets"], len(r["targets"])
+        ch = cal.choose(it)
+        reach = cal.reachable(it)
+        out = [t.name for t, (lo, hi) in zip(targets, reach, strict=True)
+               if not lo <= t.mean <= hi]
+        room = cfg.max_simulations - self.used
+        check = {"iteration": it, "simulations": self.used, **ch.to_dict(),
+                 "values": self._values(self._round(ch.x)),
+                 "reachable": [list(x) for x in reach], "unreachable": out,
+                 "noise_sd": [s.noise_sd_ for s in cal.surrogates_]}
+        words = ", ".join(f"{t.name} {m:.3f} +/- {s:.3f}" for t, m, s in
+                          zip(targets, ch.mean, ch.sd, strict=True))
+        confirm, why = False, ""
+        just_failed = bool(confirmations) and confirmations[-1]["batches"] == n_batch
+        if out:
+            confirm = True
+            why = ("the surrogates show " + "; ".join(
+                f"{t.name}'s target {t.mean:g} outside the range the factor ranges can "
+                f"reach ({lo:.3f} to {hi:.3f}, mu +/- 3 SD over the box)"
+                for t, (lo, hi) in zip(targets, reach, strict=True) if t.name in out)
+                + "; confirming at the point nearest it")
+        elif ch.probability >= cfg.probability and just_failed:
+            why = (f"P = {ch.probability:.3f} >= {cfg.probability:g}, but the last "
+                   "confirmation failed and no batch has run since: a batch first (the "
+                   "chosen point moved by its replicates only; on the synthetic "
+                   "problems, confirming there again at once spent the budget on "
+                   "near-identical points)")
+        elif ch.probability >= cfg.probability:
+            confirm = True
+            why = (f"P(every target within its tolerance) = {ch.probability:.3f} >= "
+                   f"{cfg.probability:g} at the chosen point")
+        elif room < (1 + r["replicates"]) * T:
+            confirm = True
+            why = (f"the budget ({room} simulations left) holds no further point and "
+                   "a confirmation; confirming at the best point")
+        self.runner.decide(f"bayes check {it + 1}",
+                           "chosen point " + ", ".join(f"{k} = {v:.4g}" for k, v in
+                                                       check["values"].items())
+                           + f": P = {ch.probability:.3f} ({words})",
+                           why or f"P < {cfg.probability:g}: a batch",
+                           probability=ch.probability, reachable=reach, simulations=self.used)
+        return ch, check, confirm, why, out
+
+    def _section(self, checks, confirmations, stop, final, post) -> dict:
+        """The route's section of the result (``result["bayes"]``)."""
+        r = self.r
+        cfg, facs, targets = r["cfg"], r["factors"], r["targets"]
+        chosen = confirmations[-1]
         keys = [f.key for f in facs]
         nat = np.array([[f.middle + c * f.half_range for f, c in zip(facs, row, strict=True)]
                         for row in post.samples])
-        bayes = {
+        return {
             "factors": [{**f.to_dict(), "key": f.key, "prior": note}
                         for f, note in zip(facs, r["prior_notes"], strict=True)],
             "keys": keys,
             "targets": [{**t.to_dict(), "tolerance": tol}
                         for t, tol in zip(targets, r["tolerances"], strict=True)],
-            "settings": {**cfg.to_dict(), "initial": r["initial"], "batch": q,
+            "settings": {**cfg.to_dict(), "initial": r["initial"],
+                         "batch": cfg.batch or self.runner.workers,
                          "replicates": r["replicates"]},
             "points": [p.to_dict() for p in self.points],
             "checks": checks,
             "confirmations": [{k: v for k, v in c.items() if k != "targets"}
-                              | {"targets": {n: {"sample": d["sample"], "agrees": d["agrees"],
-                                                 "tost_p": (d["tost"] or {}).get("p")}
+                              | {"targets": {n: {"sample": d.sample, "agrees": d.agrees,
+                                                 "tost_p": (d.comparison["tost"] or {}).get("p")}
                                              for n, d in c["targets"].items()}}
                               for c in confirmations],
             "surrogates": [s.to_dict() for s in final.surrogates_],
@@ -529,28 +564,6 @@ class BayesCampaign(Campaign):
             "simulations": {"total": self.used, "points": len(self.points),
                             "confirmation": sum(len(c["targets"]) * r["replicates"]
                                                 for c in confirmations)},
-        }
-        validation = {n: d for n, d in chosen["targets"].items()}
-        return {
-            "method": "bayes",
-            "study": {"name": st.name, "title": st.title, "particle": st.particle,
-                      "target": st.target.to_dict(), "alpha": st.alpha,
-                      "replicates": st.replicates, "virtual_test": st.virtual_test.to_dict(),
-                      "factors": [f.to_dict() for f in st.factors],
-                      "materials": {k: m.to_dict() for k, m in st.materials.items()},
-                      "bench": {k: b.to_dict() for k, b in st.bench.items()}},
-            "preset": {"name": self.preset_obj.name, "label": self.preset_obj.label,
-                       **self.preset_obj.to_dict()},
-            "engine_version": self.engine_version,
-            "executor": {"name": getattr(self.executor, "name", "?"),
-                         "workers": self.progress.workers},
-            "decisions": self.decisions,
-            "bayes": _jsonable(bayes),
-            "validation": validation,
-            "calibrated": self.final_table(self.current),
-            "runs": {"computed": self.n_computed, "reused": self.n_reused,
-                     "failed": self.n_failed, "total": self.n_computed + self.n_reused},
-            "wall_s": time.time() - t0,
         }
 
 

@@ -1,0 +1,119 @@
+"""Inverse solve: the surface solved for the target.
+
+The ridge (solutions inside the design box), the solution nearest the bench values
+(coded distance) and the mean of random solutions (``[stages.inverse_solve]`` chooses
+one); a target the box cannot reach is not extrapolated: the point of the box whose
+prediction is nearest is used, and flagged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .point import physical
+from .surface import SurfaceOutcome
+
+LABEL = "inverse solve"
+
+
+@dataclass(frozen=True)
+class InverseOutcome:
+    """The solve (``solution``: :meth:`demcal.analysis.InverseResult.to_dict`, coded
+    units) and what the campaign made of it: the choice, the chosen point coded and in
+    natural units (``chosen``: ``PAIR.PROPERTY`` -> value), the surface's prediction
+    there, the nearest and mean random solutions in natural units, the first 400 ridge
+    points (coded) and the keys of the surface's factors."""
+
+    solution: dict
+    choice: str
+    chosen_coded: list[float]
+    chosen: dict[str, float]
+    predicted: float
+    nearest_natural: dict[str, float] | None
+    mean_random_natural: dict[str, float] | None
+    ridge: list
+    keys: list[str]
+
+    OWN = ("choice", "chosen_coded", "chosen", "predicted", "nearest_natural",
+           "mean_random_natural", "ridge", "keys")
+
+    @property
+    def extrapolated(self) -> bool:
+        return bool(self.solution["extrapolated"])
+
+    @property
+    def reachable_range(self) -> list[float]:
+        return self.solution["reachable_range"]
+
+    def to_dict(self) -> dict:
+        return {**self.solution, **{k: getattr(self, k) for k in self.OWN}}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> InverseOutcome:
+        return cls(solution={k: v for k, v in d.items() if k not in cls.OWN},
+                   **{k: d[k] for k in cls.OWN})
+
+
+def inverse_solve(runner, bbd: SurfaceOutcome) -> InverseOutcome:
+    """Solve ``bbd``'s surface for the target; the chosen values are physical."""
+    from demcal.analysis import inverse_solve as solve
+    from demcal.doe import to_coded, to_natural
+
+    st = runner.study
+    cfg = st.stages.inverse_solve
+    surface = bbd.surface
+    lo, hi = np.array(bbd.low), np.array(bbd.high)
+    bench = st.bench_parameters()
+    ref = to_coded(np.array([bench[k] for k in bbd.keys]), lo, hi)
+    inv = solve(surface, st.target.mean, bounds=(-1, 1), reference=ref,
+                n_random=cfg.n_random, random_state=st.seeds.inverse_solve)
+    x, why = _choose(inv, cfg.choice, surface, st.target.mean, st.seeds.inverse_solve, len(lo))
+    vals = {}
+    for key, v in zip(bbd.keys, np.atleast_1d(to_natural(x, lo, hi)), strict=True):
+        v = float(v)
+        if not physical(key, v):
+            v = max(v, 1e-6) if not key.endswith("restitution") else min(max(v, 1e-6), 1.0)
+        vals[key] = v
+    pred = float(surface.predict(np.atleast_2d(x))[0])
+    runner.decide(
+        LABEL, ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()),
+        why,
+        predicted=pred, coded=x.tolist(), extrapolated=bool(inv.extrapolated_),
+        extrapolated_solution=None if not inv.extrapolated_ or inv.nearest_ is None
+        else np.asarray(inv.nearest_).tolist(),
+        reachable_range=list(inv.reachable_range_),
+    )
+
+    def natural(coded):
+        if coded is None:
+            return None
+        return dict(zip(bbd.keys, map(float, np.atleast_1d(to_natural(coded, lo, hi))),
+                        strict=True))
+
+    return InverseOutcome(
+        solution=inv.to_dict(), choice=cfg.choice, chosen_coded=x.tolist(), chosen=vals,
+        predicted=pred, nearest_natural=natural(inv.nearest_),
+        mean_random_natural=natural(inv.mean_random_), ridge=np.asarray(inv.ridge_)[:400].tolist(),
+        keys=list(bbd.keys))
+
+
+def _choose(inv, choice: str, surface, target: float, seed: int, k: int):
+    """The coded point to use, and why."""
+    if inv.extrapolated_ or (inv.nearest_ is None and inv.mean_random_ is None):
+        grid = np.random.default_rng(seed).uniform(-1, 1, (20000, k))
+        x = grid[np.argmin(np.abs(surface.predict(grid) - target))]
+        return x, (f"the target is not reachable inside the design box (reachable "
+                   f"{inv.reachable_range_[0]:.3f} to {inv.reachable_range_[1]:.3f}); rather "
+                   "than extrapolate the surface, the point of the box whose prediction is "
+                   "nearest the target is used")
+    if choice == "nearest" and inv.nearest_ is not None:
+        return (np.asarray(inv.nearest_),
+                "the solution of surface = target nearest the bench values (coded distance)")
+    return np.asarray(inv.mean_random_), (
+        f"the mean of {len(inv.random_)} random solutions (the study's method)"
+        if choice == "mean_random" else "no nearest solution; mean of random ones")
+
+
+__all__ = ["InverseOutcome", "inverse_solve"]
