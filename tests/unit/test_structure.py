@@ -20,8 +20,6 @@ KNOWN_CYCLES: set[frozenset[str]] = {
     # fields with schema's readers; breaking it means moving those readers to a module of
     # their own (a large edit of schema.py, left to the next change of it)
     frozenset({"demcal.campaign.schema", "demcal.campaign.bayes"}),
-    # the report imports the Bayesian sections, which draw with the report's helpers
-    frozenset({"demcal.campaign.report", "demcal.campaign.bayes_report"}),
 }
 #: functions over the limits, known and being mended: none may be added
 KNOWN_BIG = {"imaging/pile.py pile_angle", "virtual/repose.py run_repose"}

@@ -1,4 +1,4 @@
-"""Report sections of the Bayesian route (blocks for ``report.build_sections``).
+"""Report sections of the Bayesian route (blocks of :mod:`demcal.campaign.render`).
 
 The runs in the order the route asked for them against each target, the stop checks,
 the surrogates (learned noise, length scales), the confirmations, the posterior
@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .report import _g, _plt, _save
+from . import render
+from .render import fmt, save_png
 
 
 def _short(key: str) -> str:
@@ -19,10 +20,9 @@ def _short(key: str) -> str:
     return f"{pair} {({'static_friction': 'mu_s', 'rolling_friction': 'mu_r', 'restitution': 'e'}).get(prop, prop)}"  # noqa: E501
 
 
-def fig_progress(result, path):
+def fig_progress(b, path):
     """Each target's response, run by run, against its measured value and tolerance."""
-    plt = _plt()
-    b = result["bayes"]
+    plt = render.plt()
     T = len(b["targets"])
     fig, axes = plt.subplots(T, 1, figsize=(6.4, 2.8 * T), squeeze=False)
     kinds = {"initial": ("o", "0.45", "start"), "batch": ("s", "tab:blue", "batches"),
@@ -46,13 +46,12 @@ def fig_progress(result, path):
     axes[-1, 0].set_xlabel("point (in the order the route asked for it)")
     fig.suptitle("Bayesian route: the runs against the target", fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
-def fig_corner(result, path):
+def fig_corner(b, path):
     """Corner plot of the posterior samples: histograms on the diagonal, pairs below."""
-    plt = _plt()
-    b = result["bayes"]
+    plt = render.plt()
     post = np.array(b["posterior"]["samples"], float)
     keys = b["keys"]
     k = len(keys)
@@ -86,14 +85,13 @@ def fig_corner(result, path):
     fig.suptitle(f"Posterior of the parameters ({len(post)} samples, effective sample size "
                  f"{b['posterior']['ess']:.0f}); +: simulated points; star: chosen", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
-def fig_ridge(result, path):
+def fig_ridge(b, path):
     """Two factors: the surrogate's mean over the ranges, the measured value's contour
     (the ridge), its tolerance band, the posterior samples and the simulated points."""
-    plt = _plt()
-    b = result["bayes"]
+    plt = render.plt()
     g = b["grid"]
     f0, f1 = b["factors"]
     x = f0["low"] + (np.array(g["coded"]) + 1) / 2 * (f0["high"] - f0["low"])
@@ -124,11 +122,11 @@ def fig_ridge(result, path):
     fig.suptitle("Surrogate mean response and its ridge; white: posterior samples; +: "
                  "simulated points; star: chosen", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
-def bayes_sections(result) -> list:
-    b = result["bayes"]
+def bayes_sections(b: dict) -> list:
+    """The route's blocks, from its section of the result (``result["bayes"]``)."""
     cfg = b["settings"]
     keys = b["keys"]
     names = [t["name"] for t in b["targets"]]
@@ -152,9 +150,9 @@ def bayes_sections(result) -> list:
     S.append(("h3", "Runs"))
     S.append(("table", (["point", "kind", *keys, *names], [
         [p["index"], p["kind"], *(f"{p['values'][k]:.4g}" for k in keys),
-         *(_g(y, ".3f") or "not measurable" for y in p["responses"])] for p in b["points"]
+         *(fmt(y, ".3f") or "not measurable" for y in p["responses"])] for p in b["points"]
     ])))
-    S.append(("fig", ("bayes_runs", fig_progress, (result,))))
+    S.append(("fig", ("bayes_runs", fig_progress, (b,))))
     S.append(("h3", "Stop checks"))
     S.append(("table", (["check", "simulations", "chosen point", "P(all within)",
                          *(f"{n}: mean +/- SD" for n in names), "reachable (mu +/- 3 SD)"], [
@@ -169,7 +167,7 @@ def bayes_sections(result) -> list:
                          "TOST p", "agrees"], [
         [c["k"], ", ".join(f"{c['values'][k]:.4g}" for k in keys),
          *(", ".join(f"{v:.3f}" for v in c["targets"][n]["sample"]) for n in names),
-         ", ".join(_g(c["targets"][n]["tost_p"], ".3g") for n in names),
+         ", ".join(fmt(c["targets"][n]["tost_p"], ".3g") for n in names),
          "yes" if c["agrees"] else "no"] for c in b["confirmations"]
     ])))
     S.append(("h3", "Surrogates (Gaussian processes, final fit)"))
@@ -191,7 +189,7 @@ def bayes_sections(result) -> list:
                                                  ("mean", "sd", "q025", "median", "q975"))]
         for k in keys
     ])))
-    S.append(("fig", ("bayes_corner", fig_corner, (result,))))
+    S.append(("fig", ("bayes_corner", fig_corner, (b,))))
     if b.get("grid"):
-        S.append(("fig", ("bayes_ridge", fig_ridge, (result,))))
+        S.append(("fig", ("bayes_ridge", fig_ridge, (b,))))
     return S

@@ -47,12 +47,13 @@ def compare_routes(store, study: str, preset: str, current: dict | None = None) 
     return [_row(latest[m]) for m in sorted(latest, key=lambda m: (m != "pb", m))]
 
 
-def route_sections(result: dict) -> list:
-    """Report blocks (see ``report.build_sections``) comparing the routes."""
+def route_sections(routes: list) -> list:
+    """Report blocks (:mod:`demcal.campaign.render`) comparing the routes (``routes``: what
+    :func:`compare_routes` returned)."""
     names = {"pb": "Plackett-Burman route (--method pb)",
              "bayes": "sequential Bayesian route (--method bayes)"}
     rows = []
-    for r in result["routes"]:
+    for r in routes:
         for name, v in (r["validation"] or {}).items():
             rows.append([names.get(r["method"], r["method"]), r["simulations"],
                          f"{r['computed']} / {r['reused']}",
