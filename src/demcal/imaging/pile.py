@@ -367,23 +367,8 @@ def pile_angle(
                          "measure")
     ang = np.array([f.angle_deg for f in flanks])
 
-    rr = np.hypot(dx, dy)
-    phi = np.arctan2(dy, dx)
-    rgrid = np.arange(0.0, rr.max() + rad.max() + step, step)
-    width = 2.0 * np.pi / int(n_slices)
-    slice_flanks, profiles = [], []
-    for k in range(int(n_slices)):
-        centre = -np.pi + (k + 0.5) * width
-        m = np.abs(np.angle(np.exp(1j * (phi - centre)))) <= 0.5 * width
-        env = envelope(rr[m], z[m], rad[m], rgrid)
-        ok = np.isfinite(env)
-        profiles.append((rgrid[ok], env[ok]))
-        try:
-            slice_flanks.append(fit_flank_angle(
-                rgrid[ok], env[ok], toe=0.0, cap=cap, method=method, z_base=0.0,
-                z_floor=z_floor, label=f"slice {np.degrees(centre):+.0f} deg"))
-        except InputError:
-            continue  # a sector with no flank (a notch in the pile): left out
+    slice_flanks, profiles = _slices(dx, dy, z, rad, step, int(n_slices), cap, method,
+                                     z_floor)
     h = footprint_grains * t
     fp_angle, fp_area, fp_d = footprint_cone(Z, x0, y0, step, top, h)
     area_angle, area_h, area_r = area_cone(Z, step, top, z_floor, (1.0 - cap) * H)
@@ -409,6 +394,30 @@ def pile_angle(
         frame={"rotation": R, "origin": np.asarray(plate_point, float),
                "positions": p, "radii": rad, "z_floor": z_floor, "z_cap": (1.0 - cap) * H},
     )
+
+
+def _slices(dx, dy, z, rad, step, n_slices, cap, method, z_floor):
+    """The slice estimator: the envelope of each of ``n_slices`` azimuthal sectors
+    around the apex (``dx``, ``dy`` from it [m]) and its flank fit; the fits (a sector
+    without a flank, a notch in the pile, is left out) and every sector's profile."""
+    rr = np.hypot(dx, dy)
+    phi = np.arctan2(dy, dx)
+    rgrid = np.arange(0.0, rr.max() + rad.max() + step, step)
+    width = 2.0 * np.pi / n_slices
+    slice_flanks, profiles = [], []
+    for k in range(n_slices):
+        centre = -np.pi + (k + 0.5) * width
+        m = np.abs(np.angle(np.exp(1j * (phi - centre)))) <= 0.5 * width
+        env = envelope(rr[m], z[m], rad[m], rgrid)
+        ok = np.isfinite(env)
+        profiles.append((rgrid[ok], env[ok]))
+        try:
+            slice_flanks.append(fit_flank_angle(
+                rgrid[ok], env[ok], toe=0.0, cap=cap, method=method, z_base=0.0,
+                z_floor=z_floor, label=f"slice {np.degrees(centre):+.0f} deg"))
+        except InputError:
+            continue
+    return slice_flanks, profiles
 
 
 def draw_pile(result: PileAngle, out: str, title: str | None = None, dpi: int = 110) -> str:
