@@ -22,7 +22,7 @@ KNOWN_CYCLES: set[frozenset[str]] = {
     frozenset({"demcal.campaign.schema", "demcal.campaign.bayes"}),
 }
 #: functions over the limits, known and being mended: none may be added
-KNOWN_BIG = {"virtual/repose.py run_repose"}
+KNOWN_BIG: set[str] = set()
 #: private names imported across packages, known and being mended
 KNOWN_PRIVATE: set[str] = set()
 

@@ -79,6 +79,8 @@ def check_against_signature(fn, options: dict, where: str, exclude=()) -> None:
 def _repose(**kw):
     from demcal.virtual.repose import run_repose
 
+    if "apparatus" in kw:  # the study file's table: run_repose reads it as its geometry
+        kw["geometry"] = kw.pop("apparatus")
     return run_repose(**kw)
 
 

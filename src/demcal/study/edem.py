@@ -93,8 +93,11 @@ def run_key(point: dict, seed: int, settings: dict) -> str:
 def _run_one(point: dict, seed: int, settings: dict, states: str | None) -> dict:
     from demcal.virtual.repose import run_repose
 
+    kw = dict(settings)
+    if "apparatus" in kw:  # the study file's table: run_repose reads it as its geometry
+        kw["geometry"] = kw.pop("apparatus")
     res = run_repose(plate=point["plate"], seed=int(seed), pairs=point["pairs"], threads=1,
-                     keep_state=states is not None, **settings)
+                     keep_state=states is not None, **kw)
     d = res.to_dict()
     if states is not None and res.state is not None:
         os.makedirs(states, exist_ok=True)
@@ -120,8 +123,8 @@ def run_points(tables=("06", "08", "14"), seeds=(0, 1), settings: dict | None = 
                log=sys.stderr) -> dict:
     """Run demcal's test at every point of ``tables`` for every seed (skipping what
     ``OUT/runs.jsonl`` already holds, appending each run as it finishes); ``settings``:
-    keyword arguments of :func:`demcal.virtual.repose.run_repose` (``apparatus`` a dict
-    as in a study file). Returns the records by key."""
+    keyword arguments of :func:`demcal.virtual.repose.run_repose` (``apparatus``: a dict
+    as in a study file, run as the test's geometry). Returns the records by key."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     settings = dict(settings or {})

@@ -367,7 +367,6 @@ def run_repose(
     filling: str = "planar",
     dt_fraction: float | None = None,
     keep_state: bool = False,
-    apparatus: dict | None = None,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
 
@@ -395,8 +394,10 @@ def run_repose(
         Write ``pile.png`` (flanks drawn), ``result.json`` and ``final_state.npz`` there.
     t_end : float, optional
         End of the run [s]; default ``n_grains / rate + 1.4`` (the study: 2.0 s).
-    geometry : FunnelGeometry, optional
-        The apparatus (funnel, base, factory); default :class:`FunnelGeometry`.
+    geometry : FunnelGeometry or dict, optional
+        The apparatus (funnel, base, factory); default :class:`FunnelGeometry`. A dict
+        is the apparatus as a study file writes it (``[virtual_test.apparatus]``, lengths
+        in mm), read by :func:`apparatus_from_dict`.
     dt : float, optional
         Time step [s]; default ``dt_fraction`` x the Rayleigh step, else the engine's
         (20 % of the Rayleigh step).
@@ -412,18 +413,13 @@ def run_repose(
     keep_state : bool
         Return the final sphere and body arrays in ``result.state`` (so that the pile
         can be measured again without simulating).
-    apparatus : dict, optional
-        The apparatus as a study file writes it (:func:`apparatus_from_dict`, lengths in
-        mm), instead of ``geometry``.
     """
     from demcal.dem import Simulation
 
     if settle not in SETTLE_MODES:
         raise InputError("settle", f"expected one of {', '.join(SETTLE_MODES)}, got {settle!r}")
-    if apparatus is not None:
-        if geometry is not None:
-            raise InputError("apparatus", "give the apparatus or a geometry, not both")
-        geometry = apparatus_from_dict(apparatus)
+    if isinstance(geometry, dict):
+        geometry = apparatus_from_dict(geometry)
     geo = (geometry or FunnelGeometry()).checked()
     n_grains = int(check_range("n_grains", n_grains, 1, 100000))
     if t_end is None:
@@ -441,19 +437,8 @@ def run_repose(
             model.rayleigh_time_step()
     sim = Simulation(model, dt=dt, threads=threads)
     prog = Progress(progress, f"repose {plate}")
-    t_fill = n_grains / geo.rate
-    settled = False
-    # the engine stops within half a step of the time asked for
-    while sim.t < t_end - 0.5 * sim.dt:
-        sim.run(min(t_end, sim.t + chunk))
-        d = sim.diagnostics()
-        nb = int(d.get("n_bodies", 0))
-        ke = float(d.get("kinetic_translational", 0.0) + d.get("kinetic_rotational", 0.0))
-        prog({"t": sim.t, "n_bodies": nb, "kinetic": ke})
-        if (settle == "energy" and nb >= n_grains and sim.t > t_fill + 0.1
-                and ke < ke_per_grain * max(nb, 1)):
-            settled = True
-            break
+    settled = _fill_and_settle(sim, prog, t_end, chunk, settle == "energy", n_grains,
+                               n_grains / geo.rate, ke_per_grain)
     d = sim.diagnostics()
     nb = int(d.get("n_bodies", 0))
     ke = kinetic_energy(sim)
@@ -506,16 +491,40 @@ def run_repose(
           "angle_deg": f"{result.angle_of_repose_deg:.2f}"}, force=True)
     result.wall_s = time.perf_counter() - wall0
     if out_dir and res_angle is not None:
-        from demcal.imaging.pile import draw_pile
-
-        os.makedirs(out_dir, exist_ok=True)
-        png = os.path.join(out_dir, "pile.png")
-        draw_pile(res_angle, png, title=f"virtual funnel test on {plate}, {nb} grains, "
-                  f"seed {seed}, t = {sim.t:.2f} s")
-        npz = os.path.join(out_dir, "final_state.npz")
-        np.savez_compressed(npz, **final)
-        result.files = {"pile_png": png, "final_state": npz,
-                        "result_json": os.path.join(out_dir, "result.json")}
-        with open(result.files["result_json"], "w") as f:
-            json.dump(result.to_dict(), f, indent=2)
+        _write_outputs(result, res_angle, final, out_dir,
+                       f"virtual funnel test on {plate}, {nb} grains, seed {seed}, "
+                       f"t = {sim.t:.2f} s")
     return result
+
+
+def _fill_and_settle(sim, prog, t_end, chunk, by_energy, n_grains, t_fill, ke_per_grain):
+    """Run ``sim`` in chunks of ``chunk`` [s] to ``t_end`` [s] or, ``by_energy``, until
+    every grain exists, the fill is 0.1 s past and the kinetic energy is below
+    ``ke_per_grain`` [J] per grain; whether it stopped settled that way."""
+    # the engine stops within half a step of the time asked for
+    while sim.t < t_end - 0.5 * sim.dt:
+        sim.run(min(t_end, sim.t + chunk))
+        d = sim.diagnostics()
+        nb = int(d.get("n_bodies", 0))
+        ke = float(d.get("kinetic_translational", 0.0) + d.get("kinetic_rotational", 0.0))
+        prog({"t": sim.t, "n_bodies": nb, "kinetic": ke})
+        if (by_energy and nb >= n_grains and sim.t > t_fill + 0.1
+                and ke < ke_per_grain * max(nb, 1)):
+            return True
+    return False
+
+
+def _write_outputs(result: ReposeResult, angle, final: dict, out_dir: str, title: str):
+    """``pile.png`` (flanks drawn), ``final_state.npz`` and ``result.json`` in ``out_dir``,
+    named in ``result.files``."""
+    from demcal.imaging.pile import draw_pile
+
+    os.makedirs(out_dir, exist_ok=True)
+    png = os.path.join(out_dir, "pile.png")
+    draw_pile(angle, png, title=title)
+    npz = os.path.join(out_dir, "final_state.npz")
+    np.savez_compressed(npz, **final)
+    result.files = {"pile_png": png, "final_state": npz,
+                    "result_json": os.path.join(out_dir, "result.json")}
+    with open(result.files["result_json"], "w") as f:
+        json.dump(result.to_dict(), f, indent=2)
