@@ -14,7 +14,6 @@ study's tables (``*_mm``); angles in degrees; contact coefficients dimensionless
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -26,6 +25,9 @@ from demcal.errors import check_range as _check_range
 PROPERTIES = ("static_friction", "restitution", "rolling_friction")
 STAGE_NAMES = ("screening", "steepest_ascent", "box_behnken", "validation")
 PB_RUNS = (8, 12, 16, 20, 24)
+#: names of the built-in presets (defined in :mod:`demcal.campaign.presets`, which imports
+#: this module: the names alone are here, so that the two do not import each other)
+BUILTIN_PRESETS = ("faithful", "quick")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -138,8 +140,10 @@ def check_property(field_name: str, prop: str, value: float) -> float:
 
 # --------------------------------------------------------------------------- objects
 @dataclass(frozen=True)
-class Material:
-    """A material's elastic properties: shear modulus G [Pa], Poisson's ratio, density [kg/m3]."""
+class MaterialSpec:
+    """A ``[materials.NAME]`` table: shear modulus G [Pa], Poisson's ratio, density [kg/m3].
+
+    (The engine's own material is :class:`demcal.dem.Material`.)"""
 
     name: str
     shear_modulus: float
@@ -159,7 +163,7 @@ class Material:
         }
 
     @classmethod
-    def from_dict(cls, name: str, d: dict, where: str) -> Material:
+    def from_dict(cls, name: str, d: dict, where: str) -> MaterialSpec:
         _take(d, where, {"shear_modulus", "poisson_ratio", "density"})
         return cls(
             name=name,
@@ -704,7 +708,7 @@ class Study:
 
     name: str
     title: str
-    materials: dict[str, Material]
+    materials: dict[str, MaterialSpec]
     particle: str
     grain: Grain
     bench: dict[str, BenchPair]
@@ -777,7 +781,7 @@ class Study:
         _take(mats_d, "materials", set(mats_d) if isinstance(mats_d, dict) else set())
         if not mats_d:
             raise InputError("materials", "expected at least one material")
-        materials = {k: Material.from_dict(k, v, f"materials.{k}") for k, v in mats_d.items()}
+        materials = {k: MaterialSpec.from_dict(k, v, f"materials.{k}") for k, v in mats_d.items()}
         particle = _str(head, "particle", "study", "wheat")
         if particle not in materials:
             raise InputError("study.particle", f"{particle!r} is not among the materials")
@@ -823,10 +827,8 @@ class Study:
         presets_d = d.get("presets", {})
         _take(presets_d, "presets", set(presets_d) if isinstance(presets_d, dict) else set())
         presets = {k: Preset.from_dict(k, v, f"presets.{k}") for k, v in presets_d.items()}
-        from demcal.campaign.presets import BUILTIN
-
         preset = _str(head, "preset", "study", "faithful")
-        if preset not in presets and preset not in BUILTIN:
+        if preset not in presets and preset not in BUILTIN_PRESETS:
             raise InputError("study.preset", f"unknown preset {preset!r}")
         alpha = _num(design, "alpha", "design", 0.05, lo=0.0, hi=1.0, lo_open=True,
                      hi_open=True)
@@ -913,7 +915,3 @@ def dump_study(study: Study) -> str:
     import tomli_w
 
     return tomli_w.dumps(study.to_dict())
-
-
-def is_finite(x: float) -> bool:
-    return math.isfinite(float(x))
