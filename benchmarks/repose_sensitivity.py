@@ -11,6 +11,7 @@ under ``OUT/states/``, so that a changed measurement can be re-read without
 simulating); a rerun skips what is there.
 
     python benchmarks/repose_sensitivity.py --out runs/sensitivity [--workers 2] [--seeds 0 1]
+        [--design cheap|full]
     python benchmarks/repose_sensitivity.py --out runs/sensitivity --report   # table only
     python benchmarks/repose_sensitivity.py --out runs/sensitivity --report --remeasure
 
@@ -30,8 +31,8 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-FACTORS = [
-    # name, low, high, how it enters run_repose
+#: the full list of what the study did not publish (name, low, high)
+ALL_FACTORS = [
     ("outlet_height_mm", 50.0, 80.0),
     ("outlet_diameter_mm", 20.0, 30.0),
     ("top_diameter_mm", 80.0, 120.0),
@@ -43,20 +44,44 @@ FACTORS = [
     ("grains", 600, 1200),
     ("rolling_model", "standard", "rvd"),
 ]
+#: ``--design full``: all ten factors and one spare column. ``--design cheap`` (the
+#: default): the shear modulus and the time step held at 1e7 Pa and 20 % of the
+#: Rayleigh step (at 5.01e8 Pa the step is 7x smaller, at 10 % 2x: half the full
+#: design's runs cost 7-14x a default run, about 15 CPU-hours on the project's machine),
+#: so eight factors and three spare columns.
+DESIGNS = {
+    "full": ([f[0] for f in ALL_FACTORS], {}),
+    "cheap": ([f[0] for f in ALL_FACTORS if f[0] not in ("shear_modulus_pa", "dt_fraction")],
+              {"shear_modulus_pa": 1e7, "dt_fraction": 0.2}),
+}
+FACTORS = ALL_FACTORS  # set by main() from --design
+FIXED: dict = {}
 SPARE = "spare (error)"
+
+
+def use_design(name: str) -> None:
+    global FACTORS, FIXED
+    names, FIXED = DESIGNS[name]
+    FACTORS = [f for f in ALL_FACTORS if f[0] in names]
+
+
+def spares() -> list[str]:
+    n = 11 - len(FACTORS)
+    return [SPARE] if n == 1 else [f"spare {i + 1} (error)" for i in range(n)]
 
 
 def design():
     from demcal.doe import plackett_burman
 
-    return plackett_burman(12)[:, : len(FACTORS) + 1]
+    return plackett_burman(12)[:, : len(FACTORS) + len(spares())]
 
 
 def spec(row, seed):
     s = {"seed": int(seed)}
     for (name, lo, hi), c in zip(FACTORS, row, strict=False):
         s[name] = hi if c > 0 else lo
-    return s
+    s.update(FIXED)
+    return {k: s[k] for k in ["seed"] + [f[0] for f in ALL_FACTORS]}
 
 
 def key(s) -> str:
@@ -134,13 +159,13 @@ def report(runs: dict, seeds, fresh: bool = False) -> str:
             y.append(rec["result"]["angle_of_repose_deg"])
     if len(y) < len(FACTORS) + 3:
         return f"only {len(y)} runs done: no ANOVA yet"
-    names = [f[0] for f in FACTORS] + [SPARE]
+    names = [f[0] for f in FACTORS] + spares()
     res = screening_anova(np.array(rows, float), np.array(y, float), names)
     lines = [f"{len(y)} runs (12 design points x {len(seeds)} seeds), mean angle "
              f"{np.mean(y):.2f} deg, residual SD {np.sqrt(res.resid['ms']):.2f} deg "
              f"(df {res.resid['df']:.0f})", "",
              "| factor | low | high | effect high - low [deg] | p |", "|---|---|---|---|---|"]
-    for (name, lo, hi) in FACTORS + [(SPARE, "", "")]:
+    for (name, lo, hi) in FACTORS + [(sp, "", "") for sp in spares()]:
         t = res.table.loc[name]
         lines.append(f"| {name} | {lo} | {hi} | {t['effect']:+.2f} | {t['p']:.3g} |")
     lines += ["", "per design point (angle per seed):"]
@@ -161,7 +186,11 @@ def main(argv=None) -> int:
     ap.add_argument("--report", action="store_true", help="only print the table")
     ap.add_argument("--remeasure", action="store_true",
                     help="measure every kept final state again with the current code")
+    ap.add_argument("--design", choices=sorted(DESIGNS), default="cheap",
+                    help="full: all ten factors; cheap: shear modulus and step held "
+                         "(default)")
     a = ap.parse_args(argv)
+    use_design(a.design)
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "runs.jsonl")
     from demcal.study.edem import load_runs  # the same JSONL of keyed records

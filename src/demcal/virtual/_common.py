@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -145,21 +145,3 @@ class Progress:
 def kinetic_energy(sim) -> float:
     d = sim.diagnostics()
     return float(d.get("kinetic_translational", 0.0) + d.get("kinetic_rotational", 0.0))
-
-
-def run_chunked(sim, t_end: float, chunk: float, step: Callable | None = None,
-                progress: Progress | None = None) -> float:
-    """Advance ``sim`` to ``t_end`` [s] in chunks of ``chunk`` [s] of simulated time,
-    calling ``step(sim) -> bool`` after each (True stops) and the progress line.
-    Returns the simulated time reached [s]."""
-    while sim.t < t_end - 0.5 * sim.dt:  # the engine stops within half a step
-        sim.run(min(t_end, sim.t + chunk))
-        stop = bool(step(sim)) if step is not None else False
-        if progress is not None:
-            d = sim.diagnostics()
-            progress({"t": sim.t, "n_bodies": int(d.get("n_bodies", 0)),
-                      "kinetic": float(d.get("kinetic_translational", 0.0)
-                                       + d.get("kinetic_rotational", 0.0))})
-        if stop:
-            break
-    return float(sim.t)
