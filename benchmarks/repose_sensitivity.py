@@ -88,7 +88,7 @@ def key(s) -> str:
     return json.dumps(s, sort_keys=True)
 
 
-def run_one(s: dict, states_dir: str) -> dict:
+def run_one(s: dict, states_dir: str, out_dir: str | None = None) -> dict:
     from dataclasses import replace
 
     import numpy as np
@@ -103,10 +103,11 @@ def run_one(s: dict, states_dir: str) -> dict:
     r = run_repose(plate="steel", n_grains=int(s["grains"]), seed=s["seed"],
                    shear_modulus=s["shear_modulus_pa"], geometry=geo,
                    dt_fraction=s["dt_fraction"], filling=s["filling"],
-                   rolling_model=s["rolling_model"], threads=1, out_dir=None,
+                   rolling_model=s["rolling_model"], threads=1, out_dir=out_dir,
                    keep_state=True)
     d = r.to_dict()
-    st = d.pop("state", None)
+    d.pop("state", None)
+    st = r.state
     name = "_".join(f"{v}" for v in s.values()).replace("/", "-")
     if st is not None:
         os.makedirs(states_dir, exist_ok=True)

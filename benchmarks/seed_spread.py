@@ -1,0 +1,119 @@
+"""Seed-to-seed spread of the funnel test's angle at the study's middle levels.
+
+The test (``demcal.virtual.repose.run_repose``, its default response
+``angle_of_repose_deg``) run with every contact parameter at its bench value
+(``demcal.defaults.PAIRS``, the middle of the study's screening ranges) on each plate,
+once per seed, one thread per run on a process pool. Every run is appended to
+``OUT/runs.jsonl`` as it finishes (a rerun skips what is there, so an interrupted
+measurement loses nothing); the final states go to ``OUT/states/`` so that a changed
+measurement can be re-read without simulating. Prints, per plate, the angles, their
+mean, SD (ddof 1) and the standard error of the mean.
+
+    python benchmarks/seed_spread.py --out runs/seed-spread --plates steel rubber \\
+        --seeds 0 1 2 3 4 5 6 7 [--apparatus study.toml] [--workers 2]
+
+``--apparatus``: a TOML file holding a ``[virtual_test.apparatus]`` table (a study file)
+or an ``[apparatus]`` table, lengths in mm; default: the shipped study's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+
+def load_apparatus(path: str | None) -> dict:
+    """The apparatus table of a TOML file (``[virtual_test.apparatus]`` or
+    ``[apparatus]``); None: the shipped study's."""
+    import tomllib
+
+    if path is None:
+        from demcal.campaign.schema import load_study
+
+        return dict(load_study().virtual_test.apparatus or {})
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    return dict(d.get("virtual_test", {}).get("apparatus") or d.get("apparatus") or {})
+
+
+def run_one(plate: str, seed: int, apparatus: dict, states: str) -> dict:
+    import numpy as np
+
+    from demcal.virtual.repose import run_repose
+
+    t0 = time.perf_counter()
+    r = run_repose(plate=plate, seed=seed, geometry=apparatus, threads=1, keep_state=True)
+    d = r.to_dict()
+    d.pop("state", None)
+    os.makedirs(states, exist_ok=True)
+    path = os.path.join(states, f"{plate}_s{seed}.npz")
+    np.savez_compressed(path, **r.state)
+    d["state_file"] = path
+    d["wall_s"] = time.perf_counter() - t0
+    return d
+
+
+def summary(runs: dict, plates, seeds) -> str:
+    import numpy as np
+
+    lines = []
+    for plate in plates:
+        a = [runs[f"{plate}/{s}"]["result"]["angle_of_repose_deg"] for s in seeds
+             if f"{plate}/{s}" in runs]
+        a = np.array([x for x in a if np.isfinite(x)], float)
+        if len(a) < 2:
+            lines.append(f"{plate}: {len(a)} runs")
+            continue
+        sd = a.std(ddof=1)
+        lines.append(f"{plate}: n {len(a)}, mean {a.mean():.2f} deg, SD {sd:.2f} deg, "
+                     f"SE {sd / np.sqrt(len(a)):.2f} deg; angles "
+                     + ", ".join(f"{x:.2f}" for x in a))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--plates", nargs="+", default=["steel"], choices=("steel", "rubber"))
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(8)))
+    ap.add_argument("--apparatus", default=None)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--report", action="store_true", help="only summarise OUT/runs.jsonl")
+    a = ap.parse_args(argv)
+    from demcal.study.edem import load_runs
+
+    os.makedirs(a.out, exist_ok=True)
+    path = os.path.join(a.out, "runs.jsonl")
+    runs = load_runs(path)
+    app = load_apparatus(a.apparatus)
+    todo = [(p, s) for p in a.plates for s in a.seeds if f"{p}/{s}" not in runs]
+    if not a.report and todo:
+        print(f"{len(runs)} runs kept, {len(todo)} to run on {a.workers} workers; apparatus "
+              f"{app}", file=sys.stderr)
+        with ProcessPoolExecutor(a.workers) as ex:
+            futs = {ex.submit(run_one, p, s, app, os.path.join(a.out, "states")): (p, s)
+                    for p, s in todo}
+            for fut in as_completed(futs):
+                p, s = futs[fut]
+                try:
+                    res = fut.result()
+                except Exception as exc:  # kept out of the file; the next run retries
+                    print(f"FAILED {p} seed {s}: {exc}", file=sys.stderr)
+                    continue
+                rec = {"key": f"{p}/{s}", "plate": p, "seed": s, "apparatus": app,
+                       "result": res}
+                with open(path, "a") as f:
+                    f.write(json.dumps(rec, default=float) + "\n")
+                runs[rec["key"]] = rec
+                print(f"{p} seed {s}: {res['angle_of_repose_deg']:.2f} deg "
+                      f"({res['wall_s']:.0f} s)", file=sys.stderr)
+    print(summary(runs, a.plates, a.seeds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
