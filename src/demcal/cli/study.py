@@ -38,6 +38,22 @@ def build_parser():
     return p
 
 
+def _provenance() -> str:
+    """demcal's version and, in a git checkout, the commit the runs were made with."""
+    import subprocess
+    from pathlib import Path
+
+    import demcal
+
+    text = f"demcal {demcal.__version__}"
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=5, cwd=Path(demcal.__file__).parent)
+    except (OSError, subprocess.SubprocessError):
+        return text
+    return f"{text}, commit {sha.stdout.strip()}" if sha.returncode == 0 else text
+
+
 def _edem(args) -> int:
     import tomllib
 
@@ -66,7 +82,16 @@ def _edem(args) -> int:
     else:
         runs = edem.run_points(args.tables, args.seeds, settings, args.out, args.workers)
     comps = [c for c in (edem.compare(runs, t, settings) for t in args.tables) if c]
-    out = {"settings": settings, "tables": [c.to_dict() for c in comps]}
+    seeds = sorted({int(r["seed"]) for r in runs.values() if r["settings"] == settings})
+    out = {"settings": settings, "seeds": len(seeds),
+           "note": "apparatus: " + (", ".join(f"{k} = {v}" for k, v in
+                                             settings.get("apparatus", {}).items())
+                                    or "the test's default"),
+           # the command that made the runs (a --report call only reads them)
+           "command": "demcal study " + " ".join(a for a in (sys.argv[2:] if sys.argv[1:2]
+                                                            == ["study"] else sys.argv[1:])
+                                                  if a != "--report"),
+           "engine": _provenance(), "tables": [c.to_dict() for c in comps]}
     with open(f"{args.out}/comparison.json", "w") as fh:
         json.dump(out, fh, indent=2, default=float)
     if comps:
