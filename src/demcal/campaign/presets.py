@@ -5,8 +5,10 @@ modulus of the simulations, replicates per design point, validation replicates,
 extra virtual-test options). The study file may define or refine presets in
 ``[presets.NAME]``; its fields win over the built-in ones below.
 
-- ``faithful``: what the 2025 study did: 600 grains per pile, 3 replicates per design
-  point, 3 validation simulations; the wheat shear modulus reduced to 1e7 Pa as in the
+- ``faithful``: what the 2025 study did: 600 grains per pile, 3 validation simulations,
+  the replicates per design point of the study file's ``[design]`` (the study ran 3; the
+  shipped study file derives them from the test's measured seed-to-seed SD,
+  ``replicates = "auto"``); the wheat shear modulus reduced to 1e7 Pa as in the
   reference funnel case (the study's EDEM value is not published).
 - ``quick``: the whole workflow on a 2-core machine in under half an hour: the study's
   600 grains, shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step than 1e7 Pa), one
@@ -36,7 +38,7 @@ BUILTIN: dict[str, Preset] = {
         label="FAITHFUL PRESET (study-sized campaign)",
         n_grains=600,
         shear_modulus=WHEAT_SIMULATION_SHEAR_MODULUS,
-        replicates=3,
+        replicates=None,  # the study file's [design] replicates
         validation_replicates=3,
     ),
     "quick": Preset(

@@ -847,10 +847,10 @@ class Study:
             replicates = replicates_for_effect(rule["seed_sd"], rule["detect_effect"],
                                                n_runs, alpha, rule["power"])
         else:
+            replicates = _int(design, "replicates", "design", 3, lo=1)
             for k in ("seed_sd", "detect_effect", "power"):
                 if k in design:
                     raise InputError(f"design.{k}", 'only with replicates = "auto"')
-            replicates = _int(design, "replicates", "design", 3, lo=1)
         target = Target.from_dict(d["target"])
         bayes = None
         if "bayes" in d:  # the Bayesian route's settings (demcal calibrate --method bayes)
