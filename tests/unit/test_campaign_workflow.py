@@ -8,6 +8,7 @@ import re
 from dataclasses import replace
 
 import pytest
+from _campaign_checks import check_result_against_study
 from test_campaign_standin import register_standin, standin_repose
 
 from demcal.campaign import tasks
@@ -60,6 +61,29 @@ def test_whole_workflow_records_every_decision(tmp_path):
     assert abs(sum(v["sample"]) / len(v["sample"]) - 28.3) < 1.0
     assert "verdict" in v and v["tost"] is not None
     assert store.counts() == {"done": r["runs"]["total"]}
+
+
+def test_the_result_is_what_the_study_implies(tmp_path):
+    """Screening significance, the untouched coefficients, the validation's tests and the
+    run counts, recomputed from the raw responses of the result
+    (``_campaign_checks.check_result_against_study``, shared with the slow real test)."""
+    from demcal.campaign.presets import apply_preset
+
+    study = standin_study()
+    _, r = run(study, Store(tmp_path / "s.sqlite"), tmp_path)
+    ran = apply_preset(study, "quick")[0]
+    check_result_against_study(r, ran)
+    # and it fails on a result that is not: a screening response, a validation run or an
+    # untouched coefficient changed after the fact
+    import copy
+
+    for tamper in (lambda d: d["screening"]["steel"]["replicates"][0].__setitem__(0, 99.0),
+                   lambda d: d["validation"]["steel"]["sample"].__setitem__(0, 20.0),
+                   lambda d: d["calibrated"][2].__setitem__("restitution", 0.5)):
+        bad = copy.deepcopy(r)
+        tamper(bad)
+        with pytest.raises(AssertionError):
+            check_result_against_study(bad, ran)
 
 
 def test_rerun_reuses_everything_and_changed_study_reuses_unchanged(tmp_path):

@@ -5,8 +5,12 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))
+from _campaign_checks import check_result_against_study  # noqa: E402
 
 
 @pytest.mark.slow
@@ -23,6 +27,13 @@ def test_quick_preset_end_to_end(tmp_path):
     assert set(res["parameters"]) == {"wheat-wheat", "wheat-steel", "wheat-rubber"}
     assert "verdict" in res["validation"]["steel"]
     assert "QUICK PRESET" in (out / "report.html").read_text()
+    # the decisions, the final table and the validation are those the study file implies,
+    # recomputed from the runs the result holds
+    from demcal.campaign.presets import apply_preset
+    from demcal.campaign.schema import load_study
+
+    full = json.loads((out / "result.json").read_text())
+    check_result_against_study(full, apply_preset(load_study(), "quick")[0])
     # a second invocation computes nothing
     r2 = subprocess.run(
         [sys.executable, "-m", "demcal", "calibrate", "--preset", "quick", "--out", str(out),

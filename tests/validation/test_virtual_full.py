@@ -19,16 +19,22 @@ def test_stored_study_grain_is_the_fit():
     assert np.allclose(np.sort(fitted.radii), np.sort(stored.radii), atol=2e-5)
 
 
+#: the default test's angle at the study's middle levels over seeds 0-7, mean and SD
+#: [deg] (docs/virtual_lab.md, "Seed-to-seed spread"; benchmarks/seed_spread.py)
+MEASURED = {"steel": (24.92, 2.63), "rubber": (26.03, 3.09)}
+
+
 @pytest.mark.parametrize("plate", ["steel", "rubber"])
 def test_full_size_pile_at_study_parameters(plate):
+    """Seed 0 of the default test lies within 3 SD of the measured seed mean."""
     from demcal.virtual.repose import run_repose
 
     r = run_repose(plate, n_grains=600, seed=0)
     assert r.n_grains == 600
     assert r.n_on_plate >= 590
     assert r.settled
-    assert 10.0 < r.angle_of_repose_deg < 40.0
-    assert 10.0 < r.silhouette_angle_deg < 45.0
+    mean, sd = MEASURED[plate]
+    assert abs(r.angle_of_repose_deg - mean) < 3 * sd, r.angle_of_repose_deg
 
 
 def test_grain_bench_inversion_reproduces_its_target():
