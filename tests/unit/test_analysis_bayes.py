@@ -106,3 +106,21 @@ def test_bad_inputs_are_named():
         BayesianCalibrator([1.0], [1.0], prior=[(0.0, -1.0), None]).fit(X, Y)
     with pytest.raises(InputError, match="coded"):
         BayesianCalibrator([1.0], [1.0]).fit(X * 3, Y)
+
+
+def test_a_noise_floor_keeps_one_run_from_being_taken_as_exact():
+    """Without replicates the likelihood may explain every run exactly; the floor (the
+    simulation's measured seed SD) bounds the learned noise from below."""
+    from demcal.analysis.bayes import TargetSurrogate
+
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (10, 2))
+    y = 25 + 3 * X[:, 0] - 2 * X[:, 1] ** 2 + rng.normal(0, 0.01, 10)
+    free = TargetSurrogate(random_state=0).fit(X, y)
+    floored = TargetSurrogate(random_state=0, noise_sd_min=1.0).fit(X, y)
+    assert free.noise_sd_ < 0.5
+    assert floored.noise_sd_ >= 1.0 - 1e-9
+    # at a training point the floored surrogate is unsure of the latent mean
+    _, s_free = free.predict(X[:1], return_std=True)
+    _, s_floor = floored.predict(X[:1], return_std=True)
+    assert s_floor[0] > s_free[0]

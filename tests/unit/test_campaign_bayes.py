@@ -100,9 +100,11 @@ def synthetic_study(case, fseed, **bayes):
     cfg = dict(factors=tuple(CASES[case][0]), targets=targets, batch=2,
                max_simulations=20 * len(plates), seed=100 * fseed + 1)
     cfg.update(bayes)
+    # the synthetic test's seed-to-seed SD is its noise (the surrogates' floor is half)
     return replace(s, virtual_test=replace(s.virtual_test, name="synthetic",
                                            options={"case": case, "fseed": fseed}),
-                   bayes=BayesSettings(**cfg))
+                   bayes=BayesSettings(**cfg),
+                   replicate_rule={**(s.replicate_rule or {}), "seed_sd": NOISE})
 
 
 @pytest.fixture(autouse=True)
@@ -355,9 +357,12 @@ def test_unreachable_target_is_said_with_the_evidence(tmp_path):
 
 def test_the_budget_holds_when_no_confirmation_can_agree(tmp_path):
     # a tolerance far below the noise: TOST cannot show equivalence with 3 replicates
+    # (no noise floor: a floored surrogate stays too unsure of a 0.05-deg band to ask
+    # for a second confirmation, and this test is about what follows a failed one)
     s = synthetic_study("2f", 1)
     s = replace(s, bayes=replace(s.bayes, targets=(replace(s.bayes.targets[0],
-                                                           tolerance=0.05),)))
+                                                           tolerance=0.05),)),
+                replicate_rule=None)
     r = run(s, out=tmp_path)
     b = r["bayes"]
     assert b["stop"]["reason"] == "budget"

@@ -124,6 +124,10 @@ class TargetSurrogate:
     linear : add the linear-trend kernel (``DotProduct``) to the Matern one.
     noise_bounds : bounds of the white-noise variance, in units of the variance of
         the responses.
+    noise_sd_min : lower bound of the noise SD in response units (e.g. the simulation's
+        measured seed-to-seed SD), or None. Without replicates the marginal likelihood
+        cannot tell noise from signal and may put a noisy run's value at zero noise;
+        a known floor keeps the surrogate from trusting one run as exact.
     random_state : int seed of the optimiser's restarts.
 
     Learned: ``gp_`` (the fitted ``GaussianProcessRegressor``), ``y_mean_``,
@@ -132,13 +136,15 @@ class TargetSurrogate:
     """
 
     def __init__(self, n_restarts: int = 3, linear: bool = True,
-                 noise_bounds: tuple[float, float] = (1e-6, 1.0), random_state=None):
+                 noise_bounds: tuple[float, float] = (1e-6, 1.0), random_state=None,
+                 noise_sd_min: float | None = None):
         self.n_restarts = n_restarts
         self.linear = linear
         self.noise_bounds = noise_bounds
         self.random_state = random_state
+        self.noise_sd_min = noise_sd_min
 
-    def _kernel(self, d):
+    def _kernel(self, d, noise_bounds=None):
         from sklearn.gaussian_process.kernels import ConstantKernel as C
         from sklearn.gaussian_process.kernels import DotProduct, Matern, WhiteKernel
 
@@ -146,7 +152,8 @@ class TargetSurrogate:
                                          length_scale_bounds=(0.3, 50.0), nu=2.5)
         if self.linear:
             k = C(0.1, (1e-4, 1e2)) * DotProduct(sigma_0=1.0, sigma_0_bounds=(1e-2, 1e1)) + k
-        return k + WhiteKernel(1e-2, self.noise_bounds)
+        nb = noise_bounds or self.noise_bounds
+        return k + WhiteKernel(max(1e-2, nb[0]), nb)
 
     def fit(self, X, y) -> TargetSurrogate:
         from sklearn.exceptions import ConvergenceWarning
@@ -163,7 +170,11 @@ class TargetSurrogate:
             raise InputError("y", "points and responses must be finite")
         self.y_mean_ = float(y.mean())
         self.y_scale_ = float(y.std()) or 1.0
-        gp = GaussianProcessRegressor(self._kernel(X.shape[1]), normalize_y=False,
+        lo, hi = self.noise_bounds
+        if self.noise_sd_min is not None:  # in units of the responses' variance
+            lo = max(lo, (float(self.noise_sd_min) / self.y_scale_) ** 2)
+            hi = max(hi, 2.0 * lo)
+        gp = GaussianProcessRegressor(self._kernel(X.shape[1], (lo, hi)), normalize_y=False,
                                       n_restarts_optimizer=self.n_restarts,
                                       random_state=self.random_state)
         with warnings.catch_warnings():  # hyperparameters at a bound are reported, not fatal
@@ -201,7 +212,7 @@ class TargetSurrogate:
         gp = GaussianProcessRegressor(self.gp_.kernel_, optimizer=None, normalize_y=False)
         gp.fit(Xt, yt)
         new = TargetSurrogate(self.n_restarts, self.linear, self.noise_bounds,
-                              self.random_state)
+                              self.random_state, self.noise_sd_min)
         new.y_mean_, new.y_scale_ = self.y_mean_, self.y_scale_
         new._set(gp, self.n_samples_)
         return new
@@ -255,13 +266,16 @@ class BayesianCalibrator:
     n_candidates : quasi-random candidates per acquisition step (then refined).
     n_pool : prior draws weighed for the posterior and the chosen point.
     n_restarts, linear : passed to each :class:`TargetSurrogate`.
+    noise_sd_min : per target, the lower bound of its surrogate's noise SD (response
+        units; the simulation's measured seed-to-seed SD), or None.
     random_state : int; every random choice derives from it (and an ``iteration``).
 
     Learned by :meth:`fit`: ``surrogates_`` (one per target), ``X_`` (n, d), ``Y_`` (n, T).
     """
 
     def __init__(self, levels, tolerances, level_sds=None, prior=None, n_candidates=2048,
-                 n_pool=16384, n_restarts=3, linear=True, random_state=0):
+                 n_pool=16384, n_restarts=3, linear=True, random_state=0,
+                 noise_sd_min=None):
         self.levels = levels
         self.tolerances = tolerances
         self.level_sds = level_sds
@@ -271,6 +285,7 @@ class BayesianCalibrator:
         self.n_restarts = n_restarts
         self.linear = linear
         self.random_state = random_state
+        self.noise_sd_min = noise_sd_min
 
     # ------------------------------------------------------------------ fit
     @_one_blas_thread
@@ -295,9 +310,12 @@ class BayesianCalibrator:
         self.prior_ = self._check_prior()
         self.X_, self.Y_ = X, Y
         self.surrogates_ = []
+        floor = (np.full(lv.size, None) if self.noise_sd_min is None
+                 else np.broadcast_to(np.asarray(self.noise_sd_min, dtype=object), lv.shape))
         for t in range(lv.size):
             ok = np.isfinite(Y[:, t])
-            s = TargetSurrogate(self.n_restarts, self.linear, random_state=self.random_state)
+            s = TargetSurrogate(self.n_restarts, self.linear, random_state=self.random_state,
+                                noise_sd_min=floor[t])
             self.surrogates_.append(s.fit(X[ok], Y[ok, t]))
         return self
 

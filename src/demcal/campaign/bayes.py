@@ -387,10 +387,15 @@ class BayesCampaign(Campaign):
         r = self.r
         X = np.array([p.coded for p in self.points])
         Y = np.array([p.y for p in self.points])
+        # the surrogates' noise floor: half the virtual test's measured seed-to-seed SD
+        # when the study states it ([design] seed_sd), so that one run is never taken as
+        # exact (a preset may run a cheaper test whose spread differs: half, not all)
+        rule = self.study.replicate_rule or {}
+        floor = 0.5 * rule["seed_sd"] if rule.get("seed_sd") else None
         return BayesianCalibrator(
             [t.mean for t in r["targets"]], r["tolerances"],
             [t.sd / math.sqrt(t.n) for t in r["targets"]], prior=r["priors"],
-            random_state=r["cfg"].seed).fit(X, Y)
+            random_state=r["cfg"].seed, noise_sd_min=floor).fit(X, Y)
 
     # ------------------------------------------------------------------ the route
     def calibrate(self) -> CampaignResult:
