@@ -180,8 +180,8 @@ def test_the_disc_base_and_the_fillings_build():
     model, _, _ = build_repose_model("steel", 10, seed=1,
                                      geometry=replace(FunnelGeometry(), base="disc"),
                                      filling="tapered")
-    assert walls.Disc.kind in list(model.walls.kind)
-    assert walls.RectPlate.kind not in list(model.walls.kind)
+    assert walls.Disc.kind in list(model.walls.wall_kind)
+    assert walls.RectPlate.kind not in list(model.walls.wall_kind)
     radii = np.concatenate([t.radii for t in model.templates])
     assert radii.min() < 1.0e-3 < 1.3e-3 < radii.max()  # tapered: 0.9-1.4 mm
     planar, _, _ = build_repose_model("steel", 10, seed=1)

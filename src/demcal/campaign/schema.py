@@ -844,8 +844,15 @@ class Study:
                     "power": _num(design, "power", "design", 0.8, lo=0.0, hi=1.0,
                                   lo_open=True, hi_open=True)}
             n_runs = max(g.runs for g in stages.screening) if stages.screening else 12
-            replicates = replicates_for_effect(rule["seed_sd"], rule["detect_effect"],
-                                               n_runs, alpha, rule["power"])
+            try:
+                replicates = replicates_for_effect(rule["seed_sd"], rule["detect_effect"],
+                                                   n_runs, alpha, rule["power"])
+            except InputError:  # beyond any feasible count: name the study file's fields
+                raise InputError("design.detect_effect", (
+                    f"detect_effect {rule['detect_effect']:g} with seed_sd "
+                    f"{rule['seed_sd']:g} at power {rule['power']:g} and alpha {alpha:g} "
+                    f"needs more than 100000 runs per level (at power 0.8, seed_sd must "
+                    f"not exceed about {80 * rule['detect_effect']:g})")) from None
         else:
             replicates = _int(design, "replicates", "design", 3, lo=1)
             for k in ("seed_sd", "detect_effect", "power"):
