@@ -26,7 +26,7 @@ from test_campaign_standin import register_standin, standin_repose, standin_toml
 from demcal.campaign import tasks
 from demcal.campaign.executors import LocalExecutor
 from demcal.campaign.schema import load_study
-from demcal.campaign.store import Store
+from demcal.campaign.store import Store, StoreBusy
 from demcal.campaign.tasks import execute_run
 from demcal.campaign.workflow import Campaign
 
@@ -139,7 +139,17 @@ def test_sigkill_of_the_campaign_leaves_no_worker_behind(tmp_path):
     # two in the workers and those queued behind them: all submitted)
     left = [r[0] for r in _rows(out / "campaign.sqlite").values()].count("running")
     st = Store(out / "campaign.sqlite")
-    st.lock()
+    # the kernel drops a dead holder's lock once its last descriptor closes, which on a
+    # loaded machine can lag the kill by a moment (a helper process of the pool exiting)
+    deadline = time.monotonic() + 30.0
+    while True:
+        try:
+            st.lock()
+            break
+        except StoreBusy:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
     assert left >= 2 and st.recovered == left and st.counts().get("running", 0) == 0
     st.close()
 
