@@ -139,9 +139,9 @@ def test_sigkill_of_the_campaign_leaves_no_worker_behind(tmp_path):
     # two in the workers and those queued behind them: all submitted)
     left = [r[0] for r in _rows(out / "campaign.sqlite").values()].count("running")
     st = Store(out / "campaign.sqlite")
-    # the kernel drops a dead holder's lock once its last descriptor closes, which on a
-    # loaded machine can lag the kill by a moment (a helper process of the pool exiting)
-    deadline = time.monotonic() + 30.0
+    # the workers close their inherited copy of the lock (store.py, at fork), so the lock
+    # goes with the campaign; the retry only covers a loaded kernel's lag in reaping it
+    deadline = time.monotonic() + 10.0
     while True:
         try:
             st.lock()

@@ -163,6 +163,29 @@ def test_a_second_campaign_on_a_held_store_is_refused_until_the_first_ends(tmp_p
     second.close()
 
 
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_a_forked_worker_does_not_keep_the_store_locked(tmp_path):
+    # a local worker is forked from the campaign: if it kept its copy of the lock file's
+    # descriptor, a campaign killed outright would leave its store busy until the last
+    # worker had noticed
+    import multiprocessing
+    import time
+
+    p = tmp_path / "s.sqlite"
+    first = Store(p)
+    first.lock("holder")
+    child = multiprocessing.get_context("fork").Process(target=time.sleep, args=(30,))
+    child.start()
+    try:
+        first.close()  # the holder's own descriptor: the only one left
+        second = Store(p)
+        second.lock()  # not refused: the sleeping child holds nothing
+        second.close()
+    finally:
+        child.kill()
+        child.join()
+
+
 def test_the_lock_dies_with_a_sigkilled_holder(tmp_path):
     import os
     import signal

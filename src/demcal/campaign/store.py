@@ -97,6 +97,26 @@ class StoreBusy(StoreError):
     """Another campaign holds the store."""
 
 
+#: lock files this process holds (their descriptors). A forked child (a local worker)
+#: inherits the descriptors, and an flock lasts while any of them is open: the child
+#: closes its copies at once (which leaves the parent's lock in place), so that a campaign
+#: killed outright frees its store when it dies, not when its last worker has noticed.
+_HELD_LOCKS: set[int] = set()
+
+
+def _close_inherited_locks() -> None:
+    for fd in _HELD_LOCKS:
+        try:
+            os.close(fd)
+        except OSError:  # pragma: no cover - already closed
+            pass
+    _HELD_LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_inherited_locks)
+
+
 def _demcal_version() -> str:
     import demcal
 
@@ -302,6 +322,7 @@ class Store:
                     os.close(fd)
                     raise StoreError(self._why(exc, "cannot write its lock file")) from None
                 self._lock_fd = fd
+                _HELD_LOCKS.add(fd)
         self._write("INSERT OR REPLACE INTO meta VALUES ('last_written_by', ?)",
                     (_demcal_version(),), doing="cannot write it")
         self.recovered = self._write(
@@ -311,6 +332,7 @@ class Store:
     def close(self) -> None:
         self.con.close()
         if self._lock_fd is not None:
+            _HELD_LOCKS.discard(self._lock_fd)
             os.close(self._lock_fd)  # releases the lock
             self._lock_fd = None
 
