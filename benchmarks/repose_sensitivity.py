@@ -25,6 +25,7 @@ study's table); time step 20 % / 10 % of the Rayleigh step; filling planar / tap
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -91,8 +92,6 @@ def key(s) -> str:
 def run_one(s: dict, states_dir: str, out_dir: str | None = None) -> dict:
     from dataclasses import replace
 
-    import numpy as np
-
     from demcal.virtual.repose import FunnelGeometry, run_repose
 
     geo = replace(FunnelGeometry(), outlet_height=1e-3 * s["outlet_height_mm"],
@@ -100,20 +99,17 @@ def run_one(s: dict, states_dir: str, out_dir: str | None = None) -> dict:
                   top_diameter=1e-3 * s["top_diameter_mm"], base=s["base"],
                   insert_speed=s["insert_speed_m_s"], total=int(s["grains"]))
     t0 = time.perf_counter()
+    # a digest, not hash(): str hashes change from process to process
+    path = os.path.join(states_dir,
+                        hashlib.sha1(key(s).encode()).hexdigest()[:12] + ".npz")
     r = run_repose(plate="steel", n_grains=int(s["grains"]), seed=s["seed"],
                    shear_modulus=s["shear_modulus_pa"], geometry=geo,
                    dt_fraction=s["dt_fraction"], filling=s["filling"],
                    rolling_model=s["rolling_model"], threads=1, out_dir=out_dir,
-                   keep_state=True)
+                   state_file=path)
     d = r.to_dict()
-    d.pop("state", None)
-    st = r.state
+    d["state_file"] = path
     name = "_".join(f"{v}" for v in s.values()).replace("/", "-")
-    if st is not None:
-        os.makedirs(states_dir, exist_ok=True)
-        path = os.path.join(states_dir, f"{abs(hash(key(s))) % 10**12}.npz")
-        np.savez_compressed(path, **st)
-        d["state_file"] = path
     d["label"] = name
     d["wall_s"] = time.perf_counter() - t0
     return d

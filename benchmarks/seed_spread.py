@@ -27,31 +27,25 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 
 def load_apparatus(path: str | None) -> dict:
-    """The apparatus table of a TOML file (``[virtual_test.apparatus]`` or
-    ``[apparatus]``); None: the shipped study's."""
-    import tomllib
-
+    """The apparatus of a TOML file (``demcal.virtual.repose.load_apparatus``); None:
+    the shipped study's."""
     if path is None:
         from demcal.campaign.schema import load_study
 
         return dict(load_study().virtual_test.apparatus or {})
-    with open(path, "rb") as f:
-        d = tomllib.load(f)
-    return dict(d.get("virtual_test", {}).get("apparatus") or d.get("apparatus") or {})
+    from demcal.virtual.repose import load_apparatus as load
+
+    return load(path)
 
 
-def run_one(plate: str, seed: int, apparatus: dict, states: str) -> dict:
-    import numpy as np
-
+def run_one(plate: str, seed: int, apparatus: dict, states: str, test: dict) -> dict:
     from demcal.virtual.repose import run_repose
 
     t0 = time.perf_counter()
-    r = run_repose(plate=plate, seed=seed, geometry=apparatus, threads=1, keep_state=True)
-    d = r.to_dict()
-    d.pop("state", None)
-    os.makedirs(states, exist_ok=True)
     path = os.path.join(states, f"{plate}_s{seed}.npz")
-    np.savez_compressed(path, **r.state)
+    r = run_repose(plate=plate, seed=seed, geometry=apparatus, threads=1, state_file=path,
+                   **test)
+    d = r.to_dict()
     d["state_file"] = path
     d["wall_s"] = time.perf_counter() - t0
     return d
@@ -82,6 +76,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(8)))
     ap.add_argument("--apparatus", default=None)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--n-grains", type=int, default=600, help="grains per pile (the study: 600)")
+    ap.add_argument("--shear-modulus", type=float, default=None,
+                    help="wheat G [Pa] (default the test's 1e7; the quick preset: 2e6)")
+    ap.add_argument("--settle", choices=("time", "energy"), default="time",
+                    help="end of a pile: the study's 2.0 s or the kinetic-energy gate")
     ap.add_argument("--report", action="store_true", help="only summarise OUT/runs.jsonl")
     a = ap.parse_args(argv)
     from demcal.study.edem import load_runs
@@ -90,12 +89,16 @@ def main(argv=None) -> int:
     path = os.path.join(a.out, "runs.jsonl")
     runs = load_runs(path)
     app = load_apparatus(a.apparatus)
+    test = {"n_grains": a.n_grains, "shear_modulus": a.shear_modulus, "settle": a.settle}
+    for rec in runs.values():  # one folder, one test: never mix piles of two settings
+        if rec.get("test", test) != test:
+            ap.error(f"{path} holds runs with {rec['test']}, not {test}: use another --out")
     todo = [(p, s) for p in a.plates for s in a.seeds if f"{p}/{s}" not in runs]
     if not a.report and todo:
         print(f"{len(runs)} runs kept, {len(todo)} to run on {a.workers} workers; apparatus "
               f"{app}", file=sys.stderr)
         with ProcessPoolExecutor(a.workers) as ex:
-            futs = {ex.submit(run_one, p, s, app, os.path.join(a.out, "states")): (p, s)
+            futs = {ex.submit(run_one, p, s, app, os.path.join(a.out, "states"), test): (p, s)
                     for p, s in todo}
             for fut in as_completed(futs):
                 p, s = futs[fut]
@@ -105,7 +108,7 @@ def main(argv=None) -> int:
                     print(f"FAILED {p} seed {s}: {exc}", file=sys.stderr)
                     continue
                 rec = {"key": f"{p}/{s}", "plate": p, "seed": s, "apparatus": app,
-                       "result": res}
+                       "test": test, "result": res}
                 with open(path, "a") as f:
                     f.write(json.dumps(rec, default=float) + "\n")
                 runs[rec["key"]] = rec

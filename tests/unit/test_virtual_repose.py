@@ -186,3 +186,37 @@ def test_the_disc_base_and_the_fillings_build():
     assert radii.min() < 1.0e-3 < 1.3e-3 < radii.max()  # tapered: 0.9-1.4 mm
     planar, _, _ = build_repose_model("steel", 10, seed=1)
     assert np.concatenate([t.radii for t in planar.templates]).min() > 1.2e-3
+
+
+def test_state_file_is_written_even_without_a_pile(tmp_path):
+    path = tmp_path / "deep" / "state.npz"
+    res = run_repose("steel", n_grains=3, seed=0, t_end=0.04, geometry=SMALL, threads=1,
+                     shear_modulus=1e6, state_file=str(path))
+    assert np.isnan(res.angle_of_repose_deg) and res.note  # no pile: NaN and why
+    assert res.files["final_state"] == str(path)
+    st = np.load(path)
+    assert st["sphere_pos"].shape == (len(st["sphere_radius"]), 3)
+    assert st["body_quat"].shape[1] == 4
+
+
+def test_load_apparatus_reads_a_study_file_or_an_apparatus_table(tmp_path):
+    from demcal.virtual.repose import apparatus_to_dict, load_apparatus
+
+    study = tmp_path / "study.toml"
+    study.write_text('[virtual_test.apparatus]\nbase = "disc"\noutlet_height_mm = 60\n')
+    own = tmp_path / "app.toml"
+    own.write_text("[apparatus]\ntop_diameter_mm = 100\n")
+    d = load_apparatus(str(study))
+    assert d["base"] == "disc" and d["outlet_height_mm"] == pytest.approx(60.0)
+    assert set(d) == set(apparatus_to_dict(FunnelGeometry()))  # every key filled in
+    assert load_apparatus(str(own))["top_diameter_mm"] == pytest.approx(100.0)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[apparatus]\noutlet_diameter_mm = 3\n")
+    with pytest.raises(InputError, match=r"apparatus.outlet_diameter_mm: 3 is outside"):
+        load_apparatus(str(bad))
+    empty = tmp_path / "empty.toml"
+    empty.write_text("[design]\nreplicates = 3\n")
+    with pytest.raises(InputError, match=r"--apparatus: .*no \[apparatus\]"):
+        load_apparatus(str(empty))
+    with pytest.raises(InputError, match="--apparatus: cannot read"):
+        load_apparatus(str(tmp_path / "missing.toml"))

@@ -55,24 +55,13 @@ def _provenance() -> str:
 
 
 def _edem(args) -> int:
-    import tomllib
-
-    from demcal.errors import InputError
     from demcal.study import edem
 
     settings = {}
     if args.apparatus:
-        try:
-            with open(args.apparatus, "rb") as fh:
-                doc = tomllib.load(fh)
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise InputError("--apparatus", f"cannot read {args.apparatus!r}: {exc}") from None
-        app = doc.get("apparatus", doc.get("virtual_test", {}).get("apparatus"))
-        if not isinstance(app, dict):
-            raise InputError("--apparatus", "the file has no [apparatus] table")
-        from demcal.virtual.repose import apparatus_from_dict, apparatus_to_dict
+        from demcal.virtual.repose import load_apparatus
 
-        settings["apparatus"] = apparatus_to_dict(apparatus_from_dict(app, "apparatus"))
+        settings["apparatus"] = load_apparatus(args.apparatus)
     for k, v in (("n_grains", args.grains), ("filling", args.filling),
                  ("rolling_model", args.rolling_model), ("shear_modulus", args.shear_modulus)):
         if v is not None:

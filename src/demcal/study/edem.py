@@ -96,13 +96,12 @@ def _run_one(point: dict, seed: int, settings: dict, states: str | None) -> dict
     kw = dict(settings)
     if "apparatus" in kw:  # the study file's table: run_repose reads it as its geometry
         kw["geometry"] = kw.pop("apparatus")
+    path = (None if states is None else
+            os.path.join(states, f"t{point['table']}_r{point['run']:02d}_s{seed}.npz"))
     res = run_repose(plate=point["plate"], seed=int(seed), pairs=point["pairs"], threads=1,
-                     keep_state=states is not None, **kw)
+                     state_file=path, **kw)
     d = res.to_dict()
-    if states is not None and res.state is not None:
-        os.makedirs(states, exist_ok=True)
-        path = os.path.join(states, f"t{point['table']}_r{point['run']:02d}_s{seed}.npz")
-        np.savez_compressed(path, **res.state)
+    if path is not None:
         d["state_file"] = path
     return d
 

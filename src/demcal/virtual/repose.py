@@ -195,6 +195,25 @@ def apparatus_to_dict(geo: FunnelGeometry) -> dict:
             "funnel_material": geo.funnel_material}
 
 
+def load_apparatus(path: str, where: str = "--apparatus") -> dict:
+    """The apparatus table of a TOML file, checked, every key filled in (lengths in mm):
+    a study file's ``[virtual_test.apparatus]`` or a file's own ``[apparatus]`` table.
+    An unreadable file, a missing table or a bad value is an InputError naming ``where``
+    (and the field)."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(where, f"cannot read {path!r}: {exc}") from None
+    app = doc.get("apparatus", doc.get("virtual_test", {}).get("apparatus"))
+    if not isinstance(app, dict):
+        raise InputError(where, f"{path!r} has no [apparatus] or [virtual_test.apparatus] "
+                         "table")
+    return apparatus_to_dict(apparatus_from_dict(app, "apparatus"))
+
+
 #: options of :func:`run_repose` a study file may set (``[virtual_test.options]``)
 OPTION_KEYS = ("settle", "t_end", "ke_per_grain", "dt", "dt_fraction", "n_templates",
                "rolling_model", "filling", "chunk", "threads")
@@ -373,6 +392,7 @@ def run_repose(
     filling: str = "planar",
     dt_fraction: float | None = None,
     keep_state: bool = False,
+    state_file: str | None = None,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
 
@@ -419,6 +439,10 @@ def run_repose(
     keep_state : bool
         Return the final sphere and body arrays in ``result.state`` (so that the pile
         can be measured again without simulating).
+    state_file : str, optional
+        Also write the final state there (``.npz``: ``sphere_pos``, ``sphere_radius``,
+        ``body_pos``, ``body_quat``; folders created), named in ``result.files``, even
+        when no pile could be measured.
     """
     from demcal.dem import Simulation
 
@@ -493,6 +517,10 @@ def run_repose(
              "body_quat": np.asarray(sim.state.body_quat)}
     if keep_state:
         result.state = {k: v.copy() for k, v in final.items()}
+    if state_file:
+        os.makedirs(os.path.dirname(os.path.abspath(state_file)), exist_ok=True)
+        np.savez_compressed(state_file, **final)
+        result.files["final_state"] = state_file
     prog({"t": sim.t, "n_bodies": nb, "kinetic": ke,
           "angle_deg": f"{result.angle_of_repose_deg:.2f}"}, force=True)
     result.wall_s = time.perf_counter() - wall0
@@ -530,7 +558,7 @@ def _write_outputs(result: ReposeResult, angle, final: dict, out_dir: str, title
     draw_pile(angle, png, title=title)
     npz = os.path.join(out_dir, "final_state.npz")
     np.savez_compressed(npz, **final)
-    result.files = {"pile_png": png, "final_state": npz,
-                    "result_json": os.path.join(out_dir, "result.json")}
+    result.files.update({"pile_png": png, "final_state": npz,
+                         "result_json": os.path.join(out_dir, "result.json")})
     with open(result.files["result_json"], "w") as f:
         json.dump(result.to_dict(), f, indent=2)
