@@ -66,6 +66,24 @@ from demcal.dem.reference import FUNNEL, GRAIN_CENTRES, GRAIN_RADII  # noqa: E40
 _SEEDS = (15485863, 32452843, 49979687, 67867967, 86028121)
 
 
+def _is_prime(n: int) -> bool:
+    return n > 1 and all(n % k for k in range(2, math.isqrt(n) + 1))
+
+
+def seeds_for(seed: int) -> tuple[int, ...]:
+    """The deck's five random seeds for run ``seed``: the fixed ``_SEEDS`` for 0, else the
+    first primes above ``_SEEDS[i] + 1000 seed`` (another factory, the same case)."""
+    if int(seed) == 0:
+        return _SEEDS
+    out = []
+    for base in _SEEDS:
+        n = base + 1000 * int(seed)
+        while not _is_prime(n):
+            n += 1
+        out.append(n)
+    return tuple(out)
+
+
 def available() -> bool:
     """True when the ``liggghts`` executable is on PATH."""
     return shutil.which(LIGGGHTS) is not None
@@ -517,6 +535,7 @@ def funnel(
     stl_resolution=96,
     cone_rings=1,
     plate="mesh",
+    seed=0,
 ):
     """Run the issue-3 funnel reference case in LIGGGHTS; returns a dict.
 
@@ -526,10 +545,15 @@ def funnel(
     and wheat-steel pairs of the study, hertz + history + cdt rolling friction; cone
     and plate as STL meshes (``fix mesh/surface``), grains as ``fix multisphere`` clumps.
 
+    ``seed``: the factory's and the size distribution's random seeds (:func:`seeds_for`;
+    0 the fixed deck of the timings).
+
     Returns dict(wall_s, cpu_s, inserted (grains), loop_s, steps, dt, spheres and grains
     (at the end: LIGGGHTS drops grains that leave the domain), sphere_steps_per_s,
-    threads, angle_deg, height_m, base_radius_m, workdir (if kept)).
+    threads, angle_deg, height_m, base_radius_m, seed, final (sphere positions (n, 3)
+    and radii (n,) [m] of the last snapshot), workdir (if kept)).
     """
+    sd = seeds_for(seed)
     f = FUNNEL
     n_grains = int(f["n_grains"] if n_grains is None else n_grains)
     t_end = float(f["t_end"] if t_end is None else t_end)
@@ -572,13 +596,13 @@ timestep {dt:.6g}
 fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
 fix cone all mesh/surface file cone.stl type 2 scale 1.0
 {plate_lines}
-fix pts all particletemplate/multisphere {_SEEDS[0]} atom_type 1 &
+fix pts all particletemplate/multisphere {sd[0]} atom_type 1 &
     density constant {WHEAT["rho"]} nspheres {len(radii)} ntry 1000000 &
     spheres file grain.ms scale 1.0 type 1
-fix pdd all particledistribution/discrete {_SEEDS[1]} 1 pts 1.0
+fix pdd all particledistribution/discrete {sd[1]} 1 pts 1.0
 region feed cylinder z 0 0 {f["factory_radius"]} {z0} {z1} units box
 fix ms all multisphere
-fix ins all insert/rate/region seed {_SEEDS[2]} distributiontemplate pdd &
+fix ins all insert/rate/region seed {sd[2]} distributiontemplate pdd &
     nparticles {n_grains} particlerate {f["rate"]} insert_every {every} &
     overlapcheck yes all_in yes orientation random vel constant {vx} {vy} {vz} &
     region feed ntry_mc 10000
@@ -605,13 +629,15 @@ run {n_steps}
         "grains": atoms // len(radii),
         "sphere_steps_per_s": atoms * steps / wall if wall > 0 else float("nan"),
         "threads": threads,
+        "seed": int(seed),
     }
     try:
         snap = _read_last_dump(wd / "final.dump")
         pos = np.column_stack([snap["x"], snap["y"], snap["z"]])
         below = (pos[:, 2] < f["outlet_z"] - 0.005) & (pos[:, 2] > -0.005)
         a, hgt, base = flank_angle(pos[below], snap["radius"][below])
-        res.update(angle_deg=a, height_m=hgt, base_radius_m=base)
+        res.update(angle_deg=a, height_m=hgt, base_radius_m=base,
+                   final={"sphere_pos": pos, "sphere_radius": snap["radius"]})
     except (RuntimeError, OSError, ValueError):
         pass
     if keep or workdir is not None:
@@ -733,6 +759,7 @@ def main(argv=None):
     p.add_argument("--compare", action="store_true", help="also run the case in demcal")
     p.add_argument("--plate", choices=["mesh", "primitive"], default="mesh", help="funnel plate")
     p.add_argument("--cone-rings", type=int, default=1, help="funnel cone bands along the axis")
+    p.add_argument("--seed", type=int, default=0, help="funnel: the deck's random seeds")
     a = p.parse_args(argv)
     if not available():
         print("liggghts not found on PATH", file=sys.stderr)
@@ -759,19 +786,10 @@ def main(argv=None):
             out["demcal"] = demcal_pile(threads=a.threads, **kw)
         print(json.dumps(out, indent=1))
     else:
-        print(
-            json.dumps(
-                funnel(
-                    threads=a.threads,
-                    n_grains=a.n,
-                    t_end=a.t_end,
-                    workdir=a.keep,
-                    plate=a.plate,
-                    cone_rings=a.cone_rings,
-                ),
-                indent=1,
-            )
-        )
+        res = funnel(threads=a.threads, n_grains=a.n, t_end=a.t_end, workdir=a.keep,
+                     plate=a.plate, cone_rings=a.cone_rings, seed=a.seed)
+        res.pop("final", None)  # the arrays: for scripts, not for the terminal
+        print(json.dumps(res, indent=1))
     return 0
 
 
