@@ -30,7 +30,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 
 #: the full list of what the study did not publish (name, low, high)
 ALL_FACTORS = [
@@ -190,32 +189,19 @@ def main(argv=None) -> int:
     use_design(a.design)
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "runs.jsonl")
-    from demcal.study.edem import load_runs  # the same JSONL of keyed records
+    from demcal.study.runlog import load_runs, run_and_keep
 
     runs = load_runs(path)
     if not a.report:
         todo = [spec(row, sd) for row in design() for sd in a.seeds]
-        todo = [s for s in todo if key(s) not in runs]
         # the slowest first, so that the pool ends together
         todo.sort(key=lambda s: -(s["grains"] * (7 if s["shear_modulus_pa"] > 1e8 else 1)
                                   / s["dt_fraction"]))
-        print(f"{len(runs)} runs done, {len(todo)} to run on {a.workers} workers",
-              file=sys.stderr)
-        with ProcessPoolExecutor(a.workers) as ex:
-            futs = {ex.submit(run_one, s, os.path.join(a.out, "states")): s for s in todo}
-            for fut in as_completed(futs):
-                s = futs[fut]
-                try:
-                    res = fut.result()
-                except Exception as exc:  # keep going; the run is retried next time
-                    print(f"FAILED {s}: {exc}", file=sys.stderr)
-                    continue
-                rec = {"key": key(s), "spec": s, "result": res}
-                with open(path, "a") as f:
-                    f.write(json.dumps(rec, default=float) + "\n")
-                runs[rec["key"]] = rec
-                print(f"done {len(runs)}: {s} -> {res['angle_of_repose_deg']:.2f} deg "
-                      f"({res['wall_s']:.0f} s)", file=sys.stderr)
+        states = os.path.join(a.out, "states")
+        runs = run_and_keep([(key(s), (s, states), {"spec": s}) for s in todo], run_one, path,
+                            a.workers, describe=lambda r: (
+                                f"{r['spec']} -> {r['result']['angle_of_repose_deg']:.2f} deg "
+                                f"({r['result']['wall_s']:.0f} s)"))
     print(report(runs, a.seeds, fresh=a.remeasure))
     return 0
 

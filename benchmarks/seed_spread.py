@@ -19,11 +19,9 @@ or an ``[apparatus]`` table, lengths in mm; default: the shipped study's.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 
 
 def load_apparatus(path: str | None) -> dict:
@@ -83,37 +81,25 @@ def main(argv=None) -> int:
                     help="end of a pile: the study's 2.0 s or the kinetic-energy gate")
     ap.add_argument("--report", action="store_true", help="only summarise OUT/runs.jsonl")
     a = ap.parse_args(argv)
-    from demcal.study.edem import load_runs
+    from demcal.study.runlog import load_runs, run_and_keep
 
-    os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "runs.jsonl")
     runs = load_runs(path)
     app = load_apparatus(a.apparatus)
     test = {"n_grains": a.n_grains, "shear_modulus": a.shear_modulus, "settle": a.settle}
     for rec in runs.values():  # one folder, one test: never mix piles of two settings
-        if rec.get("test", test) != test:
-            ap.error(f"{path} holds runs with {rec['test']}, not {test}: use another --out")
-    todo = [(p, s) for p in a.plates for s in a.seeds if f"{p}/{s}" not in runs]
-    if not a.report and todo:
-        print(f"{len(runs)} runs kept, {len(todo)} to run on {a.workers} workers; apparatus "
-              f"{app}", file=sys.stderr)
-        with ProcessPoolExecutor(a.workers) as ex:
-            futs = {ex.submit(run_one, p, s, app, os.path.join(a.out, "states"), test): (p, s)
-                    for p, s in todo}
-            for fut in as_completed(futs):
-                p, s = futs[fut]
-                try:
-                    res = fut.result()
-                except Exception as exc:  # kept out of the file; the next run retries
-                    print(f"FAILED {p} seed {s}: {exc}", file=sys.stderr)
-                    continue
-                rec = {"key": f"{p}/{s}", "plate": p, "seed": s, "apparatus": app,
-                       "test": test, "result": res}
-                with open(path, "a") as f:
-                    f.write(json.dumps(rec, default=float) + "\n")
-                runs[rec["key"]] = rec
-                print(f"{p} seed {s}: {res['angle_of_repose_deg']:.2f} deg "
-                      f"({res['wall_s']:.0f} s)", file=sys.stderr)
+        if rec.get("test", test) != test or rec["apparatus"] != app:
+            ap.error(f"{path} holds runs of another test ({rec.get('test')}, apparatus "
+                     f"{rec['apparatus']}), not {test}, {app}: use another --out")
+    if not a.report:
+        print(f"apparatus {app}, test {test}", file=sys.stderr)
+        states = os.path.join(a.out, "states")
+        jobs = [(f"{p}/{s}", (p, s, app, states, test),
+                 {"plate": p, "seed": s, "apparatus": app, "test": test})
+                for p in a.plates for s in a.seeds]
+        runs = run_and_keep(jobs, run_one, path, a.workers, describe=lambda r: (
+            f"{r['plate']} seed {r['seed']}: {r['result']['angle_of_repose_deg']:.2f} deg "
+            f"({r['result']['wall_s']:.0f} s)"))
     print(summary(runs, a.plates, a.seeds))
     return 0
 

@@ -20,11 +20,9 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -108,35 +106,17 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if "liggghts" in a.engines and not a.report and not _driver().available():
         ap.error("liggghts is not on PATH (apt-get install liggghts), or pass --engines demcal")
-    os.makedirs(a.out, exist_ok=True)
+    from demcal.study.runlog import load_runs, run_and_keep
+
     path = os.path.join(a.out, "runs.jsonl")
-    runs = {}
-    if os.path.exists(path):
-        with open(path) as f:
-            for line in f:
-                if line.strip():
-                    rec = json.loads(line)
-                    runs[rec["key"]] = rec
-    todo = [(e, s) for e in a.engines for s in a.seeds if f"{e}/{s}" not in runs]
-    if todo and not a.report:
-        print(f"{len(runs)} runs kept, {len(todo)} to run on {a.workers} workers",
-              file=sys.stderr)
-        with ProcessPoolExecutor(a.workers) as ex:
-            futs = {ex.submit(run_one, e, s, os.path.join(a.out, "states")): (e, s)
-                    for e, s in todo}
-            for fut in as_completed(futs):
-                e, s = futs[fut]
-                try:
-                    res = fut.result()
-                except Exception as exc:  # kept out of the file; the next run retries
-                    print(f"FAILED {e} seed {s}: {exc}", file=sys.stderr)
-                    continue
-                rec = {"key": f"{e}/{s}", "engine": e, "seed": s, "result": res}
-                with open(path, "a") as f:
-                    f.write(json.dumps(rec, default=float) + "\n")
-                runs[rec["key"]] = rec
-                print(f"{e} seed {s}: {res['angle_of_repose_deg']:.2f} deg "
-                      f"({res['wall_s']:.0f} s)", file=sys.stderr)
+    runs = load_runs(path)
+    if not a.report:
+        states = os.path.join(a.out, "states")
+        jobs = [(f"{e}/{s}", (e, s, states), {"engine": e, "seed": s})
+                for e in a.engines for s in a.seeds]
+        runs = run_and_keep(jobs, run_one, path, a.workers, describe=lambda r: (
+            f"{r['engine']} seed {r['seed']}: {r['result']['angle_of_repose_deg']:.2f} deg "
+            f"({r['result']['wall_s']:.0f} s)"))
     print(summary(runs))
     return 0
 

@@ -67,7 +67,9 @@ def _edem(args) -> int:
         if v is not None:
             settings[k] = v
     if args.report:
-        runs = edem.load_runs(f"{args.out}/runs.jsonl")
+        from demcal.study.runlog import load_runs
+
+        runs = load_runs(f"{args.out}/runs.jsonl")
     else:
         runs = edem.run_points(args.tables, args.seeds, settings, args.out, args.workers)
     comps = [c for c in (edem.compare(runs, t, settings) for t in args.tables) if c]

@@ -26,10 +26,11 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from demcal.study.runlog import run_and_keep
 
 #: table -> (levels table, runs table, plate, factor ids)
 TABLES = {
@@ -106,53 +107,28 @@ def _run_one(point: dict, seed: int, settings: dict, states: str | None) -> dict
     return d
 
 
-def load_runs(path: str) -> dict:
-    out = {}
-    if os.path.exists(path):
-        with open(path) as f:
-            for line in f:
-                if line.strip():
-                    rec = json.loads(line)
-                    out[rec["key"]] = rec
-    return out
-
-
 def run_points(tables=("06", "08", "14"), seeds=(0, 1), settings: dict | None = None,
                out: str = "edem-reference", workers: int = 2, keep_states: bool = True,
                log=sys.stderr) -> dict:
     """Run demcal's test at every point of ``tables`` for every seed (skipping what
-    ``OUT/runs.jsonl`` already holds, appending each run as it finishes); ``settings``:
-    keyword arguments of :func:`demcal.virtual.repose.run_repose` (``apparatus``: a dict
-    as in a study file, run as the test's geometry). Returns the records by key."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
+    ``OUT/runs.jsonl`` already holds, appending each run as it finishes:
+    :func:`demcal.study.runlog.run_and_keep`); ``settings``: keyword arguments of
+    :func:`demcal.virtual.repose.run_repose` (``apparatus``: a dict as in a study file,
+    run as the test's geometry). Returns the records by key."""
     settings = dict(settings or {})
-    os.makedirs(out, exist_ok=True)
-    path = os.path.join(out, "runs.jsonl")
-    runs = load_runs(path)
-    todo = [(p, s) for t in tables for p in study_points(t) for s in seeds
-            if run_key(p, s, settings) not in runs]
-    print(f"{len(runs)} runs kept in {path}, {len(todo)} to run on {workers} workers",
-          file=log)
     states = os.path.join(out, "states") if keep_states else None
-    with ProcessPoolExecutor(workers) as ex:
-        futs = {ex.submit(_run_one, p, s, settings, states): (p, s) for p, s in todo}
-        for fut in as_completed(futs):
-            p, s = futs[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:  # noqa: BLE001 - recorded, retried on the next call
-                print(f"FAILED table {p['table']} run {p['run']} seed {s}: {exc}", file=log)
-                continue
-            rec = {"key": run_key(p, s, settings), "point": p, "seed": int(s),
-                   "settings": settings, "result": res, "finished": time.time()}
-            with open(path, "a") as f:
-                f.write(json.dumps(rec, default=float) + "\n")
-            runs[rec["key"]] = rec
-            print(f"table {p['table']} run {p['run']:2d} seed {s}: "
-                  f"{res['angle_of_repose_deg']:.2f} deg (study {p['study_deg']:.2f}), "
-                  f"{res['wall_s']:.0f} s", file=log)
-    return runs
+    jobs = [(run_key(p, s, settings), (p, s, settings, states),
+             {"point": p, "seed": int(s), "settings": settings})
+            for t in tables for p in study_points(t) for s in seeds]
+
+    def describe(rec):
+        p, res = rec["point"], rec["result"]
+        return (f"table {p['table']} run {p['run']:2d} seed {rec['seed']}: "
+                f"{res['angle_of_repose_deg']:.2f} deg (study {p['study_deg']:.2f}), "
+                f"{res['wall_s']:.0f} s")
+
+    return run_and_keep(jobs, _run_one, os.path.join(out, "runs.jsonl"), workers, log,
+                        describe)
 
 
 @dataclass
