@@ -43,6 +43,7 @@ def test_presets_quick_and_faithful():
     q, p = apply_preset(s, "quick")
     assert p.name == "quick" and "QUICK PRESET" in p.label
     assert q.replicates == 1 and q.virtual_test.shear_modulus < 1e7
+    assert q.virtual_test.n_grains == 900  # a pile whose angle can reach the target
     assert q.stages.validation.replicates >= 2
     assert all(x.steps_back + x.steps_forward <= 3 for x in q.stages.steepest_ascent)
     assert q.stages.box_behnken.center_points == 2

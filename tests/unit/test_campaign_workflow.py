@@ -77,9 +77,14 @@ def test_the_result_is_what_the_study_implies(tmp_path):
     # untouched coefficient changed after the fact
     import copy
 
+    # a coefficient the campaign left at its middle level (which one depends on the run)
+    i, prop = next((i, p) for i, row in enumerate(r["calibrated"])
+                   for p in ("static_friction", "restitution", "rolling_friction")
+                   if "not significant" in row[f"{p}_source"])
     for tamper in (lambda d: d["screening"]["steel"]["replicates"][0].__setitem__(0, 99.0),
                    lambda d: d["validation"]["steel"]["sample"].__setitem__(0, 20.0),
-                   lambda d: d["calibrated"][2].__setitem__("restitution", 0.5)):
+                   lambda d: d["calibrated"][i].__setitem__(prop, d["calibrated"][i][prop]
+                                                            + 0.05)):
         bad = copy.deepcopy(r)
         tamper(bad)
         with pytest.raises(AssertionError):
@@ -182,6 +187,7 @@ def test_report_and_exports_are_written_and_parseable(tmp_path):
     ex = write_exports(r, tmp_path / "out")
     h = rep["html"].read_text()
     assert "QUICK PRESET" in h and "reused" in h
+    assert f"Piles of {r['study']['virtual_test']['n_grains']} grains." in h  # the banner
     assert 'alt="pile"' in h  # the validation run's picture of its pile
     assert len(re.findall(r'src="data:image/png;base64,', h)) >= 5  # pareto x2, paths x2, ...
     md = rep["markdown"].read_text()

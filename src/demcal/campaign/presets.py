@@ -10,16 +10,21 @@ extra virtual-test options). The study file may define or refine presets in
   shipped study file derives them from the test's measured seed-to-seed SD,
   ``replicates = "auto"``); the wheat shear modulus reduced to 1e7 Pa as in the
   reference funnel case (the study's EDEM value is not published).
-- ``quick``: the whole workflow on a 2-core machine in under half an hour: the study's
-  600 grains, shear modulus 2e6 Pa (a ~2.2x larger Rayleigh time step than 1e7 Pa), one
-  replicate per design point (validation keeps 3 so that its t-test has degrees of
-  freedom), paths of 1 step back and 2 forward (one extension at most), 2 Box-Behnken
-  centre points, and piles stopped by the kinetic-energy gate (``settle = "energy"``, at
-  most 1.5 s). It keeps 600 grains because smaller piles of this grain do not hold an
-  angle (measured on steel at 2e6 Pa, seeds 1-2: 400 grains 7.8-9.2 deg, 200 grains
-  0.1-5 deg, 600 grains 21.2 deg, against 16.1 +- 2.2 deg for the faithful 1e7 Pa pile);
-  one such pile takes ~20 s on one thread. Its numbers are a demonstration of the
-  workflow, not a calibration: the report says QUICK PRESET.
+- ``quick``: the whole workflow on a 2-core machine in under half an hour, on a response
+  that can reach the measured angle: 900 grains per pile, shear modulus 2e6 Pa (a ~2.2x
+  larger Rayleigh time step than 1e7 Pa), one replicate per design point (validation
+  keeps 3 so that its t-test has degrees of freedom), paths of 1 step back and 2
+  forward (one extension at most), 2 Box-Behnken centre points, and piles stopped by the
+  kinetic-energy gate (``settle = "energy"``, at most 1.5 s). Why 900 grains and not
+  the study's 600 (measured on steel at the study's middle levels, 8 seeds each,
+  ``benchmarks/seed_spread.py``, docs/virtual_lab.md): at 2e6 Pa, 600 grains read
+  24.95 +- 1.18 deg and 900 grains 31.47 +- 1.02 deg. demcal's 600-grain heap sits ~3
+  deg below 28.30 at the middle and its steel piles top out near 28 deg inside the
+  study's ranges (the faithful campaign's validation: 26.54 deg), so a quick campaign
+  on it ends at the edge of its box; 900 grains put the target inside the box and
+  halve the seed spread of the faithful 600-grain pile. A 900-grain quick pile takes
+  ~35 s on one thread. Its numbers are a demonstration of the workflow, not a
+  calibration of the study's test: the report's banner says QUICK PRESET and the grain count.
 """
 
 from __future__ import annotations
@@ -43,9 +48,10 @@ BUILTIN: dict[str, Preset] = {
     ),
     "quick": Preset(
         name="quick",
-        label="QUICK PRESET (reduced shear modulus, replicates and path steps, "
-        "piles stopped once settled: a demonstration of the workflow, not a calibration)",
-        n_grains=600,
+        label="QUICK PRESET (larger piles, reduced shear modulus, replicates and path "
+        "steps, piles stopped once settled: a demonstration of the workflow, not a "
+        "calibration of the study's test)",
+        n_grains=900,
         shear_modulus=2.0e6,
         replicates=1,
         validation_replicates=3,

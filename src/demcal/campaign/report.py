@@ -157,7 +157,8 @@ def _head(r: CampaignResult) -> list:
     S = [("h1", f"demcal calibration report: {st.title}")]
     if pre["name"] == "quick":
         lab = pre.get("label", "")
-        S.append(("banner", lab if lab.startswith("QUICK PRESET") else f"QUICK PRESET. {lab}"))
+        lab = lab if lab.startswith("QUICK PRESET") else f"QUICK PRESET. {lab}"
+        S.append(("banner", f"{lab} Piles of {vt['n_grains']} grains."))
     elif pre.get("label"):
         S.append(("p", pre["label"]))
     tgt = st.target
