@@ -78,3 +78,28 @@ def test_tost_welch_by_hand():
     p = max(stats.t.sf((m1 - m2 + d) / se, df), stats.t.cdf((m1 - m2 - d) / se, df))
     r = tost_welch_from_summary(m1, s1, n1, m2, s2, n2, d)
     assert np.isclose(r["p"], p) and np.isclose(r["df"], df) and r["equivalent"]
+
+
+@pytest.mark.parametrize("n, sd, diff", [(11, 1.0, 0.0), (6, 0.6, 0.3), (3, 0.5, 0.0)])
+def test_tost_power_matches_simulated_tests(n, sd, diff):
+    from demcal.analysis import tost_power
+
+    rng = np.random.default_rng(7)
+    trials = 3000
+    hits = sum(tost_one_sample(rng.normal(28.3 + diff, sd, n), 28.3, 1.0)["equivalent"]
+               for _ in range(trials))
+    assert hits / trials == pytest.approx(tost_power(n, sd, 1.0, diff), abs=0.03)
+
+
+def test_tost_sample_size_is_the_first_count_with_the_power():
+    from demcal.analysis import tost_power, tost_sample_size
+
+    n = tost_sample_size(1.0, 1.0, power=0.8)
+    assert tost_power(n, 1.0, 1.0) >= 0.8 > tost_power(n - 1, 1.0, 1.0)
+    assert n == 11  # a 1-deg spread, a +-1-deg margin
+    assert tost_sample_size(1.9, 1.0) > tost_sample_size(1.0, 1.0) > tost_sample_size(0.5, 1.0)
+    with pytest.raises(InputError):
+        tost_sample_size(1.0, 1.0, diff=1.5)
+    # a verdict that could not show equivalence says what it would take
+    v = compare_to_measurement([28.9, 27.8, 29.6], 28.3, 0.25, 10, margin=1.0)
+    assert "NOT shown" in v["verdict"] and "needs about" in v["verdict"]

@@ -103,15 +103,16 @@ def test_rerun_reuses_everything_and_changed_study_reuses_unchanged(tmp_path):
     _, r3 = run(replace(s, stages=st), store, tmp_path)
     assert r3["runs"]["computed"] == 0
     assert r3["validation"]["steel"]["tost"]["margin"] == 1.5
-    # (b) in the steel group's path step: screening and the rubber path are reused
-    sa = tuple(replace(x, step=0.3) if x.group == "steel" else x
+    # (b) in the steel group's path step (beyond what the preset's noise rule would set
+    # it to, 1 coded unit at most): screening and the rubber path are reused
+    sa = tuple(replace(x, step=1.3) if x.group == "steel" else x
                for x in s.stages.steepest_ascent)
     _, r4 = run(replace(s, stages=replace(s.stages, steepest_ascent=sa)), store, tmp_path)
     unchanged = sum(len(g["hashes"]) for g in r1["screening"].values()) + len(
         r1["steepest_ascent"]["rubber"]["hashes"])
     assert r4["runs"]["reused"] >= unchanged
     assert r4["runs"]["computed"] >= 1
-    assert r4["steepest_ascent"]["steel"]["rate"] == 0.3
+    assert r4["steepest_ascent"]["steel"]["rate"] == 1.3
 
 
 def test_no_significant_factor_falls_back_to_largest_effect(tmp_path):
@@ -218,7 +219,7 @@ def test_report_and_exports_are_written_and_parseable(tmp_path):
 
 def test_unreachable_target_is_flagged_not_extrapolated(tmp_path):
     s = standin_study()
-    s = replace(s, target=replace(s.target, mean=45.0))
+    s = replace(s, target=replace(s.target, mean=80.0))  # beyond any pile of the stand-in
     _, r = run(s, Store(":memory:"), tmp_path)
     inv = r["inverse_solve"]
     assert inv["extrapolated"] is True
@@ -304,3 +305,37 @@ def test_fallback_factor_set_by_earlier_path_carries_on_with_next_largest_free(t
     table = {row["pair"]: row for row in r["calibrated"]}
     assert table["wheat-wheat"]["rolling_friction_source"] == "steepest ascent rubber"
     assert table["wheat-steel"]["static_friction_source"] == "inverse solve"
+
+
+def test_a_path_step_smaller_than_the_noise_is_enlarged_and_said_so(tmp_path):
+    """The quick preset's min_step_sd = 1: a step must move the first-order prediction by
+    one SD of a step's mean ([design] seed_sd / sqrt(replicates)), at most 1 coded unit;
+    without the rule the study file's steps stand."""
+    s = standin_study()
+    _, r = run(s, Store(":memory:"), tmp_path)
+    seed_sd = s.replicate_rule["seed_sd"]
+    for g, path in r["steepest_ascent"].items():
+        sa = next(x for x in s.stages.steepest_ascent if x.group == g)
+        said = [d for d in r["decisions"] if d["stage"] == f"steepest ascent {g}"
+                and d["what"].startswith("step enlarged")]
+        b = max(abs(c) for c in path_coefs(r, g))
+        if sa.step * b < seed_sd:  # quick: 1 replicate per step
+            assert len(said) == 1 and path["rate"] == pytest.approx(said[0]["numbers"]["step"])
+            assert sa.step < path["rate"] <= 1.0
+            assert path["rate"] == pytest.approx(min(seed_sd / b, 1.0))
+        else:
+            assert not said and path["rate"] == sa.step
+    # the rule off (the faithful preset's default): the study file's steps
+    off = replace(s, presets={**s.presets, "quick": replace(s.presets["quick"],
+                                                            min_step_sd=0.0)})
+    _, r0 = run(off, Store(":memory:"), tmp_path)
+    assert {g: p["rate"] for g, p in r0["steepest_ascent"].items()} == {
+        x.group: x.step for x in s.stages.steepest_ascent}
+    assert not any(d["what"].startswith("step enlarged") for d in r0["decisions"])
+
+
+def path_coefs(r, group):
+    """The coded coefficients of the factors a path moved (the screening's ANOVA)."""
+    path = r["steepest_ascent"][group]
+    rows = {t["factor"]: t["coef"] for t in r["screening"][group]["anova"]["factors"]}
+    return [rows[f] for f in path["factors"]]

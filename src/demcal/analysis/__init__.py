@@ -13,6 +13,8 @@ from demcal.analysis.validation import (
     compare_to_measurement,
     one_sample_ttest,
     tost_one_sample,
+    tost_power,
+    tost_sample_size,
     tost_welch_from_summary,
     welch_from_summary,
 )
@@ -29,6 +31,8 @@ __all__ = [
     "one_sample_ttest",
     "screening_anova",
     "tost_one_sample",
+    "tost_power",
+    "tost_sample_size",
     "tost_welch_from_summary",
     "welch_from_summary",
 ]

@@ -10,6 +10,13 @@
   se tests H0: x-bar - mu >= d; p_TOST = max of the two one-sided p. Equivalence within
   +-d is shown when p_TOST < alpha.
 
+- TOST's power and sample size (:func:`tost_power`, :func:`tost_sample_size`), exact
+  for normal replicates (Owen 1965, Biometrika 52:437): with true difference delta, SD
+  sigma, t_c = t_{1-alpha, n-1}, TOST passes when |x-bar - mu| < d - t_c s / sqrt(n),
+  so power = integral over s < d sqrt(n) / t_c of
+  [Phi((d - t_c s/sqrt(n) - delta) sqrt(n)/sigma) - Phi((-d + t_c s/sqrt(n) - delta)
+  sqrt(n)/sigma)] f(s) ds, with (n-1) s^2 / sigma^2 ~ chi2(n-1) (scipy.integrate.quad).
+
 "Not significantly different" (a large t-test p) is absence of evidence of a difference,
 often from too few replicates; only TOST can show that two means agree within a margin.
 """
@@ -86,6 +93,46 @@ def tost_one_sample(sample, mu, margin, alpha=0.05) -> dict:
             "ci90": [float(d - tq * se), float(d + tq * se)], "equivalent": bool(p < alpha)}
 
 
+def tost_power(n: int, sd: float, margin: float, diff: float = 0.0, alpha: float = 0.05
+               ) -> float:
+    """Power of the one-sample TOST within ``+-margin`` with ``n`` normal replicates of SD
+    ``sd`` when the true difference is ``diff`` (module docstring) [-]."""
+    from scipy import integrate, stats
+
+    if not (sd > 0 and margin > 0) or n < 2:
+        raise InputError("tost_power", f"need sd > 0, margin > 0 and n >= 2, got {sd}, "
+                         f"{margin}, {n}")
+    df = n - 1
+    tc = float(stats.t.ppf(1 - alpha, df))
+    rn = math.sqrt(n)
+    s_max = margin * rn / tc  # a larger sample SD can never show equivalence
+
+    def given_s(s):  # P(pass | s) times the density of s
+        half = margin - tc * s / rn
+        p = (stats.norm.cdf((half - diff) * rn / sd) - stats.norm.cdf((-half - diff) * rn / sd))
+        # s^2 df / sd^2 ~ chi2(df): density of s by the change of variables
+        return p * stats.chi2.pdf(df * s * s / (sd * sd), df) * 2.0 * df * s / (sd * sd)
+
+    val, _ = integrate.quad(given_s, 0.0, s_max, limit=200)
+    return float(min(max(val, 0.0), 1.0))
+
+
+def tost_sample_size(sd: float, margin: float, power: float = 0.8, diff: float = 0.0,
+                     alpha: float = 0.05, n_max: int = 10000) -> int:
+    """The fewest replicates (>= 2) whose TOST within ``+-margin`` reaches ``power`` at SD
+    ``sd`` and true difference ``diff`` (``|diff| < margin``); InputError beyond ``n_max``."""
+    if not 0 < power < 1:
+        raise InputError("power", f"must be in (0, 1), got {power}")
+    if not abs(diff) < margin:
+        raise InputError("diff", f"a true difference of {diff} is outside the margin {margin}")
+    n = 2
+    while tost_power(n, sd, margin, diff, alpha) < power:
+        n = n + 1 if n < 64 else int(n * 1.1)
+        if n > n_max:
+            raise InputError("tost_sample_size", f"more than {n_max} replicates needed")
+    return n
+
+
 def tost_welch_from_summary(m1, s1, n1, m2, s2, n2, margin, alpha=0.05) -> dict:
     """TOST of m1 - m2 within +-margin with Welch's standard error and df, so that the
     uncertainty of the measured mean counts too (Schuirmann 1987, Welch 1947)."""
@@ -151,6 +198,15 @@ def compare_to_measurement(sample, ref_mean, ref_sd, ref_n, margin=None, alpha=0
             f"Equivalence within +-{margin:g} is NOT shown (TOST p = {tost['p']:.3g} >= "
             f"{alpha:g})."
         )
+        if one["sd"] > 0:  # what it would take, at the spread these replicates show
+            try:
+                need = tost_sample_size(one["sd"], float(margin), 0.8, 0.0, alpha)
+            except InputError:
+                need = None
+            words.append(
+                f"At this spread (SD {one['sd']:.3g}) even a mean exactly on the measurement "
+                + (f"needs about {need} replicates for an 80 % chance of showing it."
+                   if need else "could not be shown with any practical number of replicates."))
     return {"sample": [float(v) for v in x], "ref_mean": float(ref_mean), "ref_sd": float(ref_sd),
             "ref_n": int(ref_n), "alpha": float(alpha), "one_sample": one, "welch": welch,
             "tost": tost, "tost_welch": tost_w, "verdict": " ".join(words)}

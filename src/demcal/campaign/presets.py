@@ -99,7 +99,8 @@ def apply_preset(study: Study, name: str | None = None) -> tuple[Study, Preset]:
         stages = replace(
             stages, validation=replace(stages.validation, replicates=p.validation_replicates)
         )
-    path_kw = {k: getattr(p, k) for k in ("steps_back", "steps_forward", "max_extra_steps")
+    path_kw = {k: getattr(p, k) for k in ("steps_back", "steps_forward", "max_extra_steps",
+                                          "min_step_sd")
                if getattr(p, k) is not None}
     if path_kw:
         sa = tuple(replace(x, **path_kw) for x in stages.steepest_ascent)

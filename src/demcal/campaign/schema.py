@@ -448,26 +448,43 @@ class SteepestAscent:
     toward it, through the current point (step 0). When the best step is an end of the
     path and the target is not bracketed there, up to ``max_extra_steps`` more steps are
     simulated beyond that end, one at a time.
+
+    ``min_step_sd`` (default 0: off): a step must move the first-order prediction by at
+    least ``min_step_sd`` standard deviations of a step's mean, ``seed_sd /
+    sqrt(replicates)`` (``[design] seed_sd``, the test's measured seed-to-seed SD): with
+    ``|b|`` the largest coded coefficient [response per coded unit], the step becomes
+    ``max(step, min(min_step_sd seed_sd / (sqrt(replicates) |b|), MAX_STEP))``. A path
+    whose steps change the response by less than its noise picks its best step by the
+    noise (measured: docs/campaign.md); the Box-Behnken window, a multiple of the step,
+    widens with it.
     """
+
+    #: the largest step the noise rule may set [coded units]: half the screening range
+    MAX_STEP = 1.0
 
     group: str
     step: float = 0.5
     steps_back: int = 0
     steps_forward: int = 4
     max_extra_steps: int = 3
+    min_step_sd: float = 0.0
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "group": self.group,
             "step": self.step,
             "steps_back": self.steps_back,
             "steps_forward": self.steps_forward,
             "max_extra_steps": self.max_extra_steps,
         }
+        if self.min_step_sd:
+            d["min_step_sd"] = self.min_step_sd
+        return d
 
     @classmethod
     def from_dict(cls, d, where, groups) -> SteepestAscent:
-        _take(d, where, {"group", "step", "steps_back", "steps_forward", "max_extra_steps"})
+        _take(d, where, {"group", "step", "steps_back", "steps_forward", "max_extra_steps",
+                         "min_step_sd"})
         g = _str(d, "group", where)
         if g not in groups:
             raise InputError(f"{where}.group", f"unknown group {g!r}; groups: {', '.join(groups)}")
@@ -477,6 +494,7 @@ class SteepestAscent:
             steps_back=_int(d, "steps_back", where, 0, lo=0, hi=20),
             steps_forward=_int(d, "steps_forward", where, 4, lo=0, hi=20),
             max_extra_steps=_int(d, "max_extra_steps", where, 3, lo=0, hi=20),
+            min_step_sd=_num(d, "min_step_sd", where, 0.0, lo=0.0, hi=10.0),
         )
         if sa.steps_back + sa.steps_forward < 1:
             raise InputError(f"{where}.steps_forward", "the path needs at least one step")
@@ -672,13 +690,15 @@ class Preset:
     steps_forward: int | None = None
     max_extra_steps: int | None = None
     center_points: int | None = None
+    min_step_sd: float | None = None
     options: dict[str, Any] = field(default_factory=dict)
 
     INTS = {"n_grains": 1, "replicates": 1, "validation_replicates": 2, "steps_back": 0,
             "steps_forward": 0, "max_extra_steps": 0, "center_points": 1}
 
     def to_dict(self) -> dict:
-        d = {"label": self.label or None, "shear_modulus": self.shear_modulus}
+        d = {"label": self.label or None, "shear_modulus": self.shear_modulus,
+             "min_step_sd": self.min_step_sd}
         d.update({k: getattr(self, k) for k in self.INTS})
         d = _drop_none(d)
         if self.options:
@@ -687,9 +707,11 @@ class Preset:
 
     @classmethod
     def from_dict(cls, name, d, where) -> Preset:
-        _take(d, where, {"label", "shear_modulus", "options", *cls.INTS})
+        _take(d, where, {"label", "shear_modulus", "options", "min_step_sd", *cls.INTS})
         opts = _options(d, "options", where)
         sm = d.get("shear_modulus")
+        msd = (None if d.get("min_step_sd") is None
+               else _num(d, "min_step_sd", where, lo=0.0, hi=10.0))
         ints = {k: _int(d, k, where, lo=lo) for k, lo in cls.INTS.items() if k in d}
         return cls(
             name=name,
@@ -697,6 +719,7 @@ class Preset:
             shear_modulus=None
             if sm is None
             else check_range(f"{where}.shear_modulus", sm, lo=0.0, lo_open=True),
+            min_step_sd=msd,
             options=opts,
             **ints,
         )
@@ -858,6 +881,14 @@ class Study:
             for k in ("seed_sd", "detect_effect", "power"):
                 if k in design:
                     raise InputError(f"design.{k}", 'only with replicates = "auto"')
+        # the noise rule of a path's step needs the test's seed-to-seed SD
+        if rule is None:
+            uses = [f"stages.steepest_ascent[{i}].min_step_sd"
+                    for i, sa in enumerate(stages.steepest_ascent) if sa.min_step_sd]
+            uses += [f"presets.{k}.min_step_sd" for k, p in presets.items() if p.min_step_sd]
+            if uses:
+                raise InputError(uses[0], 'needs the test\'s seed-to-seed SD: [design] '
+                                 'replicates = "auto" with seed_sd')
         target = Target.from_dict(d["target"])
         bayes = None
         if "bayes" in d:  # the Bayesian route's settings (demcal calibrate --method bayes)

@@ -7,14 +7,16 @@ current point simulates below the target, descent otherwise. Steps outside the p
 range (e in (0, 1], friction >= 0) are dropped. When the best step is an end of the path
 and the target is not bracketed there, up to ``max_extra_steps`` more are simulated
 beyond it, one at a time. The step whose mean response is nearest the target is chosen.
-A factor already moved by an earlier group's path is held at that value. Seeds:
+With ``min_step_sd`` set, a step too small to be told from the test's noise is enlarged
+first (the rule of :class:`demcal.campaign.schema.SteepestAscent`). A factor already
+moved by an earlier group's path is held at that value. Seeds:
 ``run_seed(seeds.steepest_ascent, group index, step + 50, replicate)``, so a step's
 seeds follow from its index alone.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -152,6 +154,7 @@ def steepest_ascent(runner, sa, scr: ScreeningOutcome, point: Point,
         raise CampaignIncomplete(f"{label}: the current point has no measurable response, "
                                  "so the path has no direction")
     sign = 1 if p0.mean < st.target.mean else -1
+    sa = replace(sa, step=_noise_step(runner, sa, coefs, label))
     delta = sign * sa.step * coefs / np.max(np.abs(coefs)) * np.array([f.half_range for f in mf])
     runner.decide(
         label,
@@ -176,6 +179,31 @@ def steepest_ascent(runner, sa, scr: ScreeningOutcome, point: Point,
         direction=sign, rate=sa.step, delta=delta.tolist(), predicted_at_start=pred,
         simulated_at_start=p0.mean, steps=tuple(points), best=points[b].step, best_index=b,
         dropped=dropped, extra_steps=extra, hashes=hashes + more + more2)
+
+
+def _noise_step(runner, sa, coefs, label) -> float:
+    """The path's step [coded units]: the study file's, or larger where a step of that
+    size moves the prediction by less than ``min_step_sd`` SDs of a step's mean
+    (``SteepestAscent``'s rule), recorded as a decision."""
+    st = runner.study
+    if not sa.min_step_sd:
+        return float(sa.step)
+    seed_sd = float((st.replicate_rule or {})["seed_sd"])  # the schema requires it
+    noise = seed_sd / np.sqrt(st.replicates)
+    b = float(np.max(np.abs(coefs)))
+    need = sa.min_step_sd * noise / b if b > 0 else np.inf
+    if need <= sa.step or sa.step >= sa.MAX_STEP:  # the rule only ever enlarges a step
+        return float(sa.step)
+    step = float(min(need, sa.MAX_STEP))
+    runner.decide(
+        label, f"step enlarged from {sa.step:g} to {step:.3g} coded units",
+        f"a step of {sa.step:g} moves the first-order prediction by {sa.step * b:.3f}, less "
+        f"than min_step_sd = {sa.min_step_sd:g} SD of a step's mean ({seed_sd:g} / "
+        f"sqrt({st.replicates}) = {noise:.3f}, [design] seed_sd): its steps could not be "
+        f"told apart"
+        + (f"; capped at {sa.MAX_STEP:g} (half the screening range)" if need > step else ""),
+        step=step, study_step=float(sa.step), noise_sd=noise, coef=b)
+    return step
 
 
 def _factors_to_move(runner, g, scr: ScreeningOutcome, point: Point, label: str) -> list[str]:
