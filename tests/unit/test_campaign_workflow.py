@@ -339,3 +339,15 @@ def path_coefs(r, group):
     path = r["steepest_ascent"][group]
     rows = {t["factor"]: t["coef"] for t in r["screening"][group]["anova"]["factors"]}
     return [rows[f] for f in path["factors"]]
+
+
+def test_the_step_rule_without_a_seed_sd_keeps_the_study_step(tmp_path):
+    # the built-in quick preset carries min_step_sd; a study with fixed replicates has no
+    # seed_sd to size the noise with: its steps stand, and the report says why
+    s = standin_study()
+    s = replace(s, replicate_rule=None, presets={})
+    _, r = run(s, Store(":memory:"), tmp_path)
+    kept = [d for d in r["decisions"] if d["what"].startswith("step kept")]
+    assert kept and all("no [design] seed_sd" in d["why"] for d in kept)
+    assert {g: p["rate"] for g, p in r["steepest_ascent"].items()} == {
+        x.group: x.step for x in s.stages.steepest_ascent}

@@ -14,7 +14,9 @@ extra virtual-test options). The study file may define or refine presets in
   that can reach the measured angle: 900 grains per pile, shear modulus 2e6 Pa (a ~2.2x
   larger Rayleigh time step than 1e7 Pa), one replicate per design point (validation
   keeps 3 so that its t-test has degrees of freedom), paths of 1 step back and 2
-  forward (one extension at most), 2 Box-Behnken centre points, and piles stopped by the
+  forward (one extension at most) whose steps move the prediction by at least one SD of
+  the noise (``min_step_sd = 1``: the study's 0.25-coded steel steps moved it by 0.3 deg
+  against a 1-2 deg spread), 2 Box-Behnken centre points, and piles stopped by the
   kinetic-energy gate (``settle = "energy"``, at most 1.5 s). Why 900 grains and not
   the study's 600 (measured on steel at the study's middle levels, 8 seeds each,
   ``benchmarks/seed_spread.py``, docs/virtual_lab.md): at 2e6 Pa, 600 grains read
@@ -59,6 +61,7 @@ BUILTIN: dict[str, Preset] = {
         steps_forward=2,
         max_extra_steps=1,
         center_points=2,
+        min_step_sd=1.0,
         options={"settle": "energy", "t_end": 1.5},
     ),
 }

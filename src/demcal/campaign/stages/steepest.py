@@ -188,7 +188,13 @@ def _noise_step(runner, sa, coefs, label) -> float:
     st = runner.study
     if not sa.min_step_sd:
         return float(sa.step)
-    seed_sd = float((st.replicate_rule or {})["seed_sd"])  # the schema requires it
+    seed_sd = (st.replicate_rule or {}).get("seed_sd")
+    if not seed_sd:  # a built-in preset's rule on a study that states no seed_sd
+        runner.decide(label, f"step kept at {sa.step:g} coded units",
+                      f"min_step_sd = {sa.min_step_sd:g}, but the study file states no "
+                      "[design] seed_sd to size the noise with")
+        return float(sa.step)
+    seed_sd = float(seed_sd)
     noise = seed_sd / np.sqrt(st.replicates)
     b = float(np.max(np.abs(coefs)))
     need = sa.min_step_sd * noise / b if b > 0 else np.inf
