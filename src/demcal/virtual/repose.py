@@ -292,13 +292,10 @@ class ReposeResult:
     geometry: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
     note: str = ""
-    state: dict | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
-        """All fields but ``state`` (the final arrays, kept only with ``keep_state``)."""
-        d = asdict(self)
-        d.pop("state", None)
-        return d
+        """Every field (the final arrays go to ``state_file``, not here)."""
+        return asdict(self)
 
 
 def build_repose_model(plate="steel", n_grains=600, seed=0, pairs=None, shear_modulus=None,
@@ -391,7 +388,6 @@ def run_repose(
     grain=None,
     filling: str = "planar",
     dt_fraction: float | None = None,
-    keep_state: bool = False,
     state_file: str | None = None,
 ) -> ReposeResult:
     """Run the virtual funnel test and measure the pile's angle.
@@ -436,13 +432,10 @@ def run_repose(
         Sphere filling of the study grain (ignored when ``grain`` is given).
     dt_fraction : float, optional
         Time step as a fraction of the Rayleigh step, in (0, 0.4].
-    keep_state : bool
-        Return the final sphere and body arrays in ``result.state`` (so that the pile
-        can be measured again without simulating).
     state_file : str, optional
-        Also write the final state there (``.npz``: ``sphere_pos``, ``sphere_radius``,
-        ``body_pos``, ``body_quat``; folders created), named in ``result.files``, even
-        when no pile could be measured.
+        Write the final state there (``.npz``: ``sphere_pos``, ``sphere_radius``,
+        ``body_pos``, ``body_quat``; folders created; named in ``result.files``), even
+        when no pile could be measured, so that it can be measured again unsimulated.
     """
     from demcal.dem import Simulation
 
@@ -511,15 +504,9 @@ def run_repose(
         geometry=asdict(geo),
         note=note,
     )
-    final = {"sphere_pos": np.asarray(sim.state.sphere_pos),
-             "sphere_radius": np.asarray(sim.state.sphere_radius),
-             "body_pos": np.asarray(sim.state.body_pos),
-             "body_quat": np.asarray(sim.state.body_quat)}
-    if keep_state:
-        result.state = {k: v.copy() for k, v in final.items()}
+    final = {k: np.asarray(getattr(sim.state, k)) for k in FINAL_STATE_KEYS}
     if state_file:
-        os.makedirs(os.path.dirname(os.path.abspath(state_file)), exist_ok=True)
-        np.savez_compressed(state_file, **final)
+        _save_state(state_file, final)
         result.files["final_state"] = state_file
     prog({"t": sim.t, "n_bodies": nb, "kinetic": ke,
           "angle_deg": f"{result.angle_of_repose_deg:.2f}"}, force=True)
@@ -529,6 +516,15 @@ def run_repose(
                        f"virtual funnel test on {plate}, {nb} grains, seed {seed}, "
                        f"t = {sim.t:.2f} s")
     return result
+
+
+#: the arrays of a pile's final state file (``run_repose(state_file=)``, ``final_state.npz``)
+FINAL_STATE_KEYS = ("sphere_pos", "sphere_radius", "body_pos", "body_quat")
+
+
+def _save_state(path: str, final: dict) -> None:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    np.savez_compressed(path, **final)
 
 
 def _fill_and_settle(sim, prog, t_end, chunk, by_energy, n_grains, t_fill, ke_per_grain):
@@ -557,7 +553,7 @@ def _write_outputs(result: ReposeResult, angle, final: dict, out_dir: str, title
     png = os.path.join(out_dir, "pile.png")
     draw_pile(angle, png, title=title)
     npz = os.path.join(out_dir, "final_state.npz")
-    np.savez_compressed(npz, **final)
+    _save_state(npz, final)
     result.files.update({"pile_png": png, "final_state": npz,
                          "result_json": os.path.join(out_dir, "result.json")})
     with open(result.files["result_json"], "w") as f:
