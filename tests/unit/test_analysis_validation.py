@@ -97,6 +97,8 @@ def test_tost_sample_size_is_the_first_count_with_the_power():
     n = tost_sample_size(1.0, 1.0, power=0.8)
     assert tost_power(n, 1.0, 1.0) >= 0.8 > tost_power(n - 1, 1.0, 1.0)
     assert n == 11  # a 1-deg spread, a +-1-deg margin
+    big = tost_sample_size(8.0, 1.0)  # past the doubling: still the first count enough
+    assert tost_power(big, 8.0, 1.0) >= 0.8 > tost_power(big - 1, 8.0, 1.0)
     assert tost_sample_size(1.9, 1.0) > tost_sample_size(1.0, 1.0) > tost_sample_size(0.5, 1.0)
     with pytest.raises(InputError):
         tost_sample_size(1.0, 1.0, diff=1.5)

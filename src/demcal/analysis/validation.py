@@ -125,12 +125,20 @@ def tost_sample_size(sd: float, margin: float, power: float = 0.8, diff: float =
         raise InputError("power", f"must be in (0, 1), got {power}")
     if not abs(diff) < margin:
         raise InputError("diff", f"a true difference of {diff} is outside the margin {margin}")
-    n = 2
-    while tost_power(n, sd, margin, diff, alpha) < power:
-        n = n + 1 if n < 64 else int(n * 1.1)
-        if n > n_max:
-            raise InputError("tost_sample_size", f"more than {n_max} replicates needed")
-    return n
+    def enough(n):
+        return tost_power(n, sd, margin, diff, alpha) >= power
+
+    lo, hi = 1, 2  # power rises with n: double to a count that is enough, then bisect
+    while not enough(hi):
+        lo, hi = hi, 2 * hi
+        if hi > n_max:
+            if not enough(n_max):
+                raise InputError("tost_sample_size", f"more than {n_max} replicates needed")
+            hi = n_max
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if enough(mid) else (mid, hi)
+    return hi
 
 
 def tost_welch_from_summary(m1, s1, n1, m2, s2, n2, margin, alpha=0.05) -> dict:

@@ -710,8 +710,7 @@ class Preset:
         _take(d, where, {"label", "shear_modulus", "options", "min_step_sd", *cls.INTS})
         opts = _options(d, "options", where)
         sm = d.get("shear_modulus")
-        msd = (None if d.get("min_step_sd") is None
-               else _num(d, "min_step_sd", where, lo=0.0, hi=10.0))
+        msd = _num(d, "min_step_sd", where, lo=0.0, hi=10.0) if "min_step_sd" in d else None
         ints = {k: _int(d, k, where, lo=lo) for k, lo in cls.INTS.items() if k in d}
         return cls(
             name=name,

@@ -545,16 +545,16 @@ def _fill_and_settle(sim, prog, t_end, chunk, by_energy, n_grains, t_fill, ke_pe
 
 
 def _write_outputs(result: ReposeResult, angle, final: dict, out_dir: str, title: str):
-    """``pile.png`` (flanks drawn), ``final_state.npz`` and ``result.json`` in ``out_dir``,
-    named in ``result.files``."""
+    """``pile.png`` (flanks drawn), ``final_state.npz`` (unless ``state_file`` already
+    holds the state) and ``result.json`` in ``out_dir``, named in ``result.files``."""
     from demcal.imaging.pile import draw_pile
 
     os.makedirs(out_dir, exist_ok=True)
     png = os.path.join(out_dir, "pile.png")
     draw_pile(angle, png, title=title)
-    npz = os.path.join(out_dir, "final_state.npz")
-    _save_state(npz, final)
-    result.files.update({"pile_png": png, "final_state": npz,
-                         "result_json": os.path.join(out_dir, "result.json")})
+    if "final_state" not in result.files:
+        result.files["final_state"] = os.path.join(out_dir, "final_state.npz")
+        _save_state(result.files["final_state"], final)
+    result.files.update({"pile_png": png, "result_json": os.path.join(out_dir, "result.json")})
     with open(result.files["result_json"], "w") as f:
         json.dump(result.to_dict(), f, indent=2)
