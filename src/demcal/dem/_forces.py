@@ -44,6 +44,32 @@ def _forget(hist, touch, k):
 
 
 @njit(inline="always", cache=True)
+def partner_share(acc, c, bj, fx, fy, fz, tjx, tjy, tjz, px, py, pz, stick_j):
+    """Body j's share of a pair contact into its chunk's row ``acc[c, bj]``: the force
+    -F [N], its torque [N m], the slipping rolling torque -p [N m] and its sticking
+    capacity [N m]. (The batched backend, whose full lists visit each pair from both
+    sides, compiles :func:`pair_contact` with a share that does nothing.)"""
+    acc[c, bj, ACC_F] -= fx
+    acc[c, bj, ACC_F + 1] -= fy
+    acc[c, bj, ACC_F + 2] -= fz
+    acc[c, bj, ACC_ROLL] -= px
+    acc[c, bj, ACC_ROLL + 1] -= py
+    acc[c, bj, ACC_ROLL + 2] -= pz
+    acc[c, bj, ACC_STICK] += stick_j
+    acc[c, bj, ACC_T] += tjx
+    acc[c, bj, ACC_T + 1] += tjy
+    acc[c, bj, ACC_T + 2] += tjz
+
+
+@njit(inline="always", cache=True)
+def wall_share(wforce, c, g, fx, fy, fz):
+    """The reaction -F [N] of a sphere-wall contact on wall group g, into row c."""
+    wforce[c, g, 0] -= fx
+    wforce[c, g, 1] -= fy
+    wforce[c, g, 2] -= fz
+
+
+@njit(inline="always", cache=True)
 def pair_contact(normal, rolling, own, sums, ovmax, k, c, spheres, bodies, tables, pairs, acc,
                  near, dt):
     """Slot k of the pair list: sphere i (``own`` = its x, y, z, r, material, body, the
@@ -139,9 +165,6 @@ def pair_contact(normal, rolling, own, sums, ovmax, k, c, spheres, bodies, table
     tix += aiy * fz - aiz * fy
     tiy += aiz * fx - aix * fz
     tiz += aix * fy - aiy * fx
-    acc[c, bj, ACC_F] -= fx
-    acc[c, bj, ACC_F + 1] -= fy
-    acc[c, bj, ACC_F + 2] -= fz
     tjx = -(ey * fz - ez * fy)
     tjy = -(ez * fx - ex * fz)
     tjz = -(ex * fy - ey * fx)
@@ -158,19 +181,10 @@ def pair_contact(normal, rolling, own, sums, ovmax, k, c, spheres, bodies, table
     riy += py
     riz += pz
     ric += stick_i
-    acc[c, bj, ACC_ROLL] -= px
-    acc[c, bj, ACC_ROLL + 1] -= py
-    acc[c, bj, ACC_ROLL + 2] -= pz
-    acc[c, bj, ACC_STICK] += stick_j
     tix += ux
     tiy += uy
     tiz += uz
-    tjx -= ux
-    tjy -= uy
-    tjz -= uz
-    acc[c, bj, ACC_T] += tjx
-    acc[c, bj, ACC_T + 1] += tjy
-    acc[c, bj, ACC_T + 2] += tjz
+    partner_share(acc, c, bj, fx, fy, fz, tjx - ux, tjy - uy, tjz - uz, px, py, pz, stick_j)
     return (fix, fiy, fiz, tix, tiy, tiz, rix, riy, riz, ric), ovmax, 1, touching
 
 
@@ -232,9 +246,7 @@ def wall_contact(normal, rolling, own, sums, ovmax, k, c, bodies, walls, tables,
     fix += fx
     fiy += fy
     fiz += fz
-    wforce[c, g, 0] -= fx
-    wforce[c, g, 1] -= fy
-    wforce[c, g, 2] -= fz
+    wall_share(wforce, c, g, fx, fy, fz)
     tix += aiy * fz - aiz * fy
     tiy += aiz * fx - aix * fz
     tiz += aix * fy - aiy * fx

@@ -117,14 +117,20 @@ def wall_distance(w, walls, x, y, z):
     return cx, cy, cz, nx, ny, nz, dist, feat
 
 
+@njit(inline="always", cache=True)
+def group_speed_bound(walls, g):
+    """Largest speed [m/s] of a point of group g near the spheres: |v| + |omega| x
+    ``group_extent[g]`` (the distance bound from the pivot)."""
+    v2 = walls.group_vel[g, 0] ** 2 + walls.group_vel[g, 1] ** 2 + walls.group_vel[g, 2] ** 2
+    w2 = walls.group_omega[g, 0] ** 2 + walls.group_omega[g, 1] ** 2 + walls.group_omega[g, 2] ** 2
+    return math.sqrt(v2) + math.sqrt(w2) * walls.group_extent[g]
+
+
 @njit(cache=True, _nrt=False)
 def walls_speed_bound(walls):
-    """Largest speed [m/s] of any wall point near the spheres: max over the groups of
-    |v| + |omega| x ``group_extent`` (the distance bound from the pivot)."""
+    """Largest speed [m/s] of any wall point near the spheres: the largest
+    :func:`group_speed_bound` over the groups."""
     w_top = 0.0
     for g in range(walls.group_origin.shape[0]):
-        v2 = walls.group_vel[g, 0] ** 2 + walls.group_vel[g, 1] ** 2 + walls.group_vel[g, 2] ** 2
-        w2 = (walls.group_omega[g, 0] ** 2 + walls.group_omega[g, 1] ** 2
-              + walls.group_omega[g, 2] ** 2)
-        w_top = max(w_top, math.sqrt(v2) + math.sqrt(w2) * walls.group_extent[g])
+        w_top = max(w_top, group_speed_bound(walls, g))
     return w_top

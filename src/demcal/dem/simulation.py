@@ -479,8 +479,9 @@ class Simulation:
         # no look-ahead: the chunk adds it
         kinematics_kernel(bodies, spheres, 0.0, np.zeros(st.n_bodies), self._nchunk)
 
-    def _run_chunk(self, n_steps, t_stop):
+    def _run_chunk(self, n_steps, t_stop, batched=True):
         from demcal.dem._chunk import run_chunk_kernel
+        from demcal.dem.batch.context import current_gateway
 
         st = self.state
         while True:
@@ -494,6 +495,10 @@ class Simulation:
                     st.time[0] += self.dt
                     st.steps[0] += 1
                 return n, A.STATUS_OK if n == n_steps else A.STATUS_STOP_TIME, 0
+            gateway = current_gateway() if batched else None
+            if gateway is not None:
+                # a batch of replicas (demcal.dem.batch): this chunk runs with the others'
+                return gateway.run_chunk(self, n_steps, t_stop)
             done, status, info = run_chunk_kernel(
                 n_steps, t_stop, self._normal, self._rolling, self._params, self._run,
                 self._tables, *self._structures(), self._work)
