@@ -28,6 +28,9 @@ N_BUCKETS = 4096
 #: pair slots per sphere a replica's first region holds (it grows on overflow)
 SLOTS_PER_SPHERE = 16
 WALL_SLOTS_PER_SPHERE = 4
+#: the smallest regions
+MIN_SLOTS = 64
+MIN_WALL_SLOTS = 16
 
 
 class Replicas(NamedTuple):
@@ -240,9 +243,9 @@ def pack(sims, requests) -> Batch:
 
     # slot regions and the history each replica's next build carries
     hist = [_current_history(s) for s in sims]
-    cap = np.array([max(getattr(s, "_batch_cap", 0), SLOTS_PER_SPHERE * n, 64)
+    cap = np.array([max(getattr(s, "_batch_cap", 0), SLOTS_PER_SPHERE * n, MIN_SLOTS)
                     for s, n in zip(sims, ns, strict=True)], np.int64)
-    wcap = np.array([max(getattr(s, "_batch_wcap", 0), WALL_SLOTS_PER_SPHERE * n, 16)
+    wcap = np.array([max(getattr(s, "_batch_wcap", 0), WALL_SLOTS_PER_SPHERE * n, MIN_WALL_SLOTS)
                      for s, n in zip(sims, ns, strict=True)], np.int64)
     slot_first = np.concatenate([[0], np.cumsum(cap)])
     wslot_first = np.concatenate([[0], np.cumsum(wcap)])
