@@ -30,6 +30,8 @@ from demcal.dem.batch._phases import rebind
 
 #: threads per block of the launch
 THREADS = 128
+#: blocks, threads per block under numba-cuda's simulator (tests)
+SIMULATOR_GRID = (2, 8)
 
 _PHASES = ("control_phase", "zero_buckets_phase", "bin_phase", "prefix_buckets_phase",
            "scatter_phase", "count_phase", "rows_phase", "fill_phase", "built_phase",
@@ -98,12 +100,59 @@ def _law(table, cls):
     raise KeyError(cls)
 
 
+def _simulated():
+    from numba import config
+
+    return bool(config.ENABLE_CUDASIM)
+
+
+def _as_python(fn, names, memo):
+    """``fn`` with every compiled callee, recursively, replaced by its Python function
+    (and ``names`` bound): numba-cuda's simulator runs kernels as Python, and a CPU
+    ``@njit`` callee cannot take its simulated device arrays."""
+    from numba.core.dispatcher import Dispatcher
+
+    f = getattr(fn, "py_func", fn)
+    if f in memo:
+        return memo[f]
+    g = dict(f.__globals__)
+    out = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
+    memo[f] = out
+    co_names = set(f.__code__.co_names)
+    for name in co_names:
+        v = g.get(name)
+        if name in names:
+            g[name] = names[name]
+        elif isinstance(v, Dispatcher):
+            g[name] = _as_python(v, names, memo)
+        elif isinstance(v, types.ModuleType) and v.__name__.startswith("demcal."):
+            # module.function calls (``geo.closest_point_of_kind``)
+            g[name] = types.SimpleNamespace(**{
+                a: _as_python(x, names, memo) if isinstance(x, Dispatcher) else x
+                for a, x in vars(v).items() if a in co_names})
+    return out
+
+
 def build_kernel(normal_cls, rolling_cls):
     """The kernel (a Python function ready for ``cuda.jit``) for one pair of law classes,
     every callee bound: the same source as the CPU driver's phases."""
     cuda = _cuda()
     normal = _law(_laws.NORMAL_LAWS, normal_cls)
     rolling = _law(_laws.ROLLING_LAWS, rolling_cls)
+    if _simulated():
+        memo = {}
+        # a simulated device function: the simulator gives it the thread's cuda module
+        aa = cuda.jit(device=True)(rebind(_atomic_add, cuda=cuda))
+        names = {"normal_law": normal, "rolling_law": rolling, "atomic_add": aa,
+                 "pair_contact_b": rebind(_forces.pair_contact, partner_share=PH._no_share),
+                 "wall_contact_b": rebind(_forces.wall_contact,
+                                          wall_share=PH._sphere_wall_share)}
+        names = {k: v if k == "atomic_add" else
+                 _as_python(v, {"normal_law": normal, "rolling_law": rolling}, memo)
+                 for k, v in names.items()}
+        for name in (*_PHASES, "any_active", "any_building"):
+            names[name] = _as_python(getattr(PH, name), names, memo)
+        return _as_python(rebind(_batch_kernel, cuda=cuda), names, memo)
 
     def dev(fn, **names):
         return cuda.jit(device=True)(rebind(fn, **names))
@@ -200,8 +249,15 @@ class CudaDriver:
         nb = batch.bodies.body_pos.shape[0]
         width = max(ns, nb, batch.cells.count.shape[0], len(batch.sims), 1)
         spec = k.specialize(int(n_steps), batch.normal, batch.rolling, *dev, out)
-        blocks = min(math.ceil(width / THREADS), spec.max_cooperative_grid_blocks(THREADS))
-        spec[blocks, THREADS](int(n_steps), batch.normal, batch.rolling, *dev, out)
+        blocks = math.ceil(width / THREADS)
+        limit = getattr(spec, "max_cooperative_grid_blocks", None)
+        threads = THREADS
+        if limit is None:
+            # numba-cuda's simulator (one OS thread per CUDA thread): a small grid
+            blocks, threads = min(blocks, SIMULATOR_GRID[0]), SIMULATOR_GRID[1]
+        else:
+            blocks = min(blocks, limit(THREADS))  # a cooperative grid is co-resident
+        spec[blocks, threads](int(n_steps), batch.normal, batch.rolling, *dev, out)
         cuda.synchronize()
         for host, d in pairs:
             d.copy_to_host(host)
