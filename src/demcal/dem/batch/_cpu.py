@@ -24,6 +24,7 @@ from demcal.dem.batch._phases import (
     prefix_buckets_phase,
     rows_phase,
     scatter_phase,
+    tile_phase,
     zero_buckets_phase,
 )
 
@@ -49,6 +50,7 @@ def run_batch_cpu(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
             built_phase(0, 1, rep, spheres, lists)
             built_replica_phase(0, 1, rep)
         force_phase(0, 1, rep, normal, rolling, spheres, bodies, walls, tables, lists, work, dt)
+        tile_phase(0, 1, rep, work)
         overlap_phase(0, 1, rep, params, work, dt)
         integrate_phase(0, 1, rep, bodies, spheres, lists, work, params)
         clock_phase(0, 1, rep, bodies, walls, work, dt)

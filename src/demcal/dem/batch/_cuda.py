@@ -35,7 +35,7 @@ SIMULATOR_GRID = (2, 8)
 
 _PHASES = ("control_phase", "zero_buckets_phase", "bin_phase", "prefix_buckets_phase",
            "scatter_phase", "count_phase", "rows_phase", "fill_phase", "built_phase",
-           "built_replica_phase", "force_phase", "overlap_phase", "integrate_phase",
+           "built_replica_phase", "force_phase", "tile_phase", "overlap_phase", "integrate_phase",
            "clock_phase")
 
 
@@ -82,6 +82,8 @@ def _batch_kernel(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
             grid.sync()
         force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables,  # noqa: F821
                     lists, work, dt)
+        grid.sync()
+        tile_phase(t, stride, rep, work)  # noqa: F821
         grid.sync()
         overlap_phase(t, stride, rep, params, work, dt)  # noqa: F821
         grid.sync()

@@ -508,19 +508,25 @@ def force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables,
         work.sphere_stats[i, 2] = nwall
 
 
+#: spheres per tile of the two-level sums over a replica's spheres
+TILE = 64
+
+
 @njit(inline="always", cache=True)
-def overlap_phase(t, stride, rep, params, work, dt):
-    """Per active replica: an overlap ratio above ``max_overlap`` stops it before its
-    bodies move (``STATUS_OVERLAP``, this step's forces discarded); otherwise this
-    step's force on each of its wall groups, times dt, is added to its impulse, and its
-    contact counts are kept for the diagnostics."""
+def tile_phase(t, stride, rep, work):
+    """Per tile (``TILE`` consecutive spheres of one active replica): the largest overlap
+    ratio, the contacts and the walls' reactions of its spheres, summed in sphere order
+    (the first level of the replica's sums: a thread per replica summing thousands of
+    spheres would hold every step up on a GPU)."""
     sst = work.sphere_stats
     swall = work.sphere_wall
     ng = swall.shape[1]
-    for r in range(t, rep.active.shape[0], stride):
+    for x in range(t, work.tile_replica.shape[0], stride):
+        r = work.tile_replica[x]
         if rep.active[r] == 0:
             continue
-        s0, s1 = rep.sphere_first[r], rep.sphere_first[r + 1]
+        s0 = rep.sphere_first[r] + (x - rep.tile_first[r]) * TILE
+        s1 = min(s0 + TILE, rep.sphere_first[r + 1])
         ov = 0.0
         npair = 0.0
         nwall = 0.0
@@ -528,6 +534,36 @@ def overlap_phase(t, stride, rep, params, work, dt):
             ov = max(ov, sst[i, 0])
             npair += sst[i, 1]
             nwall += sst[i, 2]
+        work.tile_stats[x, 0] = ov
+        work.tile_stats[x, 1] = npair
+        work.tile_stats[x, 2] = nwall
+        for g in range(ng):
+            for q in range(3):
+                f = 0.0
+                for i in range(s0, s1):
+                    f += swall[i, g, q]
+                work.tile_wall[x, g, q] = f
+
+
+@njit(inline="always", cache=True)
+def overlap_phase(t, stride, rep, params, work, dt):
+    """Per active replica, over its tiles: an overlap ratio above ``max_overlap`` stops
+    it before its bodies move (``STATUS_OVERLAP``, this step's forces discarded);
+    otherwise this step's force on each of its wall groups, times dt, is added to its
+    impulse, and its contact counts are kept for the diagnostics (pairs halved: each
+    side counted its own)."""
+    ng = work.tile_wall.shape[1]
+    for r in range(t, rep.active.shape[0], stride):
+        if rep.active[r] == 0:
+            continue
+        x0, x1 = rep.tile_first[r], rep.tile_first[r + 1]
+        ov = 0.0
+        npair = 0.0
+        nwall = 0.0
+        for x in range(x0, x1):
+            ov = max(ov, work.tile_stats[x, 0])
+            npair += work.tile_stats[x, 1]
+            nwall += work.tile_stats[x, 2]
         rep.stats[r, 0] = ov
         rep.stats[r, 1] = 0.5 * npair
         rep.stats[r, 2] = nwall
@@ -538,8 +574,8 @@ def overlap_phase(t, stride, rep, params, work, dt):
         for g in range(ng):
             for q in range(3):
                 f = 0.0
-                for i in range(s0, s1):
-                    f += swall[i, g, q]
+                for x in range(x0, x1):
+                    f += work.tile_wall[x, g, q]
                 rep.wall_impulse[r, g, q] += f * dt
 
 

@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from demcal.dem import _arrays as A
+from demcal.dem.batch._phases import TILE
 from demcal.errors import InputError
 
 #: hashed cell buckets per replica (a power of two)
@@ -44,7 +45,8 @@ class Replicas(NamedTuple):
     ``v_top``, ``w_top`` [m/s] the bodies' and walls' speed bounds; ``n_builds``,
     ``build_step`` int64; ``stats`` (R, 3) the largest overlap ratio, pair and wall
     contacts of its last step; ``wall_impulse`` (R, ng, 3) [N s] since the pack;
-    ``skin_cap`` [m] the largest skin the cells allow."""
+    ``skin_cap`` [m] the largest skin the cells allow; ``tile_first`` (R + 1,) its tiles
+    (``_phases.TILE`` spheres each) of the two-level sums over its spheres."""
 
     body_first: np.ndarray
     sphere_first: np.ndarray
@@ -73,6 +75,7 @@ class Replicas(NamedTuple):
     stats: np.ndarray
     wall_impulse: np.ndarray
     skin_cap: float
+    tile_first: np.ndarray
 
 
 class BatchCells(NamedTuple):
@@ -117,7 +120,9 @@ class BatchWork(NamedTuple):
     mass; ``sphere_wall`` (ns, ng, 3) [N] its walls' reactions per group;
     ``sphere_stats`` (ns, 3) its overlap ratio, pair and wall contacts; ``sink`` an
     unused partner buffer; ``body_speed2`` (nb,) [m^2/s^2]; ``body_out`` (nb,) uint8;
-    ``body_inv`` (nb, 4); ``body_reach`` (nb,) [m]."""
+    ``body_inv`` (nb, 4); ``body_reach`` (nb,) [m]; per tile (nt): ``tile_replica``
+    int64, ``tile_stats`` (nt, 3) and ``tile_wall`` (nt, ng, 3), the first level of the
+    replicas' sums."""
 
     sphere_acc: np.ndarray
     sphere_wall: np.ndarray
@@ -127,6 +132,9 @@ class BatchWork(NamedTuple):
     body_out: np.ndarray
     body_inv: np.ndarray
     body_reach: np.ndarray
+    tile_replica: np.ndarray
+    tile_stats: np.ndarray
+    tile_wall: np.ndarray
 
 
 class Batch(NamedTuple):
@@ -280,6 +288,9 @@ def pack(sims, requests) -> Batch:
                        np.ascontiguousarray(old_of_new, np.int64), sphere_replica, body_replica)
 
     skin_cap = 2.0 * params.skin_max
+    ntile = -(-ns // TILE)
+    tile_first = np.concatenate([[0], np.cumsum(ntile)]).astype(np.int64)
+    tile_replica = np.repeat(np.arange(R, dtype=np.int64), ntile)
     cells = BatchCells(np.zeros(R * N_BUCKETS, np.int64), np.zeros(R * N_BUCKETS, np.int64),
                        np.zeros(R * N_BUCKETS, np.int64), np.zeros(ntot, np.int64),
                        np.zeros((ntot, 3), np.int64), np.zeros(ntot, np.int64), N_BUCKETS,
@@ -297,11 +308,13 @@ def pack(sims, requests) -> Batch:
         skin=np.array([min(float(s._run.skin[0]), skin_cap) for s in sims]),
         wall_disp=np.zeros(R), near=np.zeros(R), v_top=np.array(v_top), w_top=np.array(w_top),
         n_builds=np.zeros(R, np.int64), build_step=np.zeros(R, np.int64),
-        stats=np.zeros((R, 3)), wall_impulse=np.zeros((R, ng, 3)), skin_cap=float(skin_cap))
+        stats=np.zeros((R, 3)), wall_impulse=np.zeros((R, ng, 3)), skin_cap=float(skin_cap),
+        tile_first=tile_first)
     work = BatchWork(np.zeros((ntot, A.N_ACC)), np.zeros((ntot, ng, 3)), np.zeros((ntot, 3)),
                      np.zeros((1, 1, A.N_ACC)), np.zeros(int(body_first[-1])),
                      np.zeros(int(body_first[-1]), np.uint8),
-                     _cat(inv, np.float64, (4,)), _cat(reach, np.float64))
+                     _cat(inv, np.float64, (4,)), _cat(reach, np.float64), tile_replica,
+                     np.zeros((len(tile_replica), 3)), np.zeros((len(tile_replica), ng, 3)))
     return Batch(list(sims), s0._normal, s0._rolling, params, rep, cells, tables, bodies,
                  spheres, walls, lists, work)
 
