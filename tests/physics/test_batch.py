@@ -24,8 +24,9 @@ DT = 2e-6
 
 
 def _model(e=0.5, mu=0.5, mu_r=0.05, e_w=0.4, mu_w=0.4, mu_r_w=0.08, tilt=0.0, bodies=(),
-           mesh=False, cylinder=False, plate_motion=None, rolling="standard"):
-    b = ModelBuilder(gravity=(0, 0, -9.81), rolling_model=rolling,
+           mesh=False, cylinder=False, plate_motion=None, rolling="standard",
+           gravity=(0, 0, -9.81)):
+    b = ModelBuilder(gravity=gravity, rolling_model=rolling,
                      domain=((-0.1, -0.1, -0.05), (0.1, 0.1, 0.2)))
     b.add_material(Material("wheat", 1e7, 0.29, 1350))
     b.add_material(Material("steel", 7.9e10, 0.3, 7865))
@@ -240,18 +241,23 @@ def test_a_failing_replica_fails_alone():
 
 
 def test_replicas_that_cannot_share_a_launch_are_run_apart():
-    """Different time steps cannot share one launch: the gateway runs one batch per
-    kind of replica, and each still matches its CPU run."""
-    m = _model(bodies=IMPACT)
-    a, b = Simulation(m, dt=DT, threads=1), Simulation(m, dt=0.5 * DT, threads=1)
-    ra, rb = Simulation(m, dt=DT, threads=1), Simulation(m, dt=0.5 * DT, threads=1)
-    ra.run(0.005)
-    rb.run(0.005)
+    """Replicas under different gravity (or laws, domains) cannot share one launch: the
+    gateway runs one batch per kind of replica, and each still matches its CPU run.
+    Different time steps can (each replica advances by its own)."""
+    a = _sim(_model(bodies=IMPACT))
+    b = _sim(_model(bodies=IMPACT, gravity=(0, 0, -1.62)))
+    c = Simulation(_model(bodies=IMPACT), dt=0.5 * DT, threads=1)
+    refs = [_sim(_model(bodies=IMPACT)), _sim(_model(bodies=IMPACT, gravity=(0, 0, -1.62))),
+            Simulation(_model(bodies=IMPACT), dt=0.5 * DT, threads=1)]
+    for s in refs:
+        s.run(0.005)
     gw = Gateway("cpu")
-    run_batched([lambda: a.run(0.005), lambda: b.run(0.005)], gateway=gw)
-    assert P.batch_key(a) != P.batch_key(b)
-    assert gw.max_width == 1
-    assert _pair(a, ra, "body_pos") < 1e-12 and _pair(b, rb, "body_pos") < 1e-12
+    run_batched([lambda: a.run(0.005), lambda: b.run(0.005), lambda: c.run(0.005)], gateway=gw)
+    assert P.batch_key(a) != P.batch_key(b) and P.batch_key(a) == P.batch_key(c)
+    assert gw.max_width == 2
+    for s, r in zip((a, b, c), refs, strict=True):
+        assert s.step_count == r.step_count
+        assert _pair(s, r, "body_pos") < 1e-12
 
 
 def test_unknown_backend_is_named():
@@ -259,3 +265,22 @@ def test_unknown_backend_is_named():
 
     with pytest.raises(InputError, match="backend"):
         Gateway("opencl")
+
+
+def test_a_replica_does_not_depend_on_its_companions():
+    """A replica's trajectory is the same bit for bit whether it runs alone or beside
+    others with their own time step, sizes and pair values (nothing of one replica
+    reaches another; the time step is each replica's own)."""
+    def alone():
+        s = _sim(_model(bodies=IMPACT))
+        run_batched([lambda: s.run(0.006)])
+        return s
+
+    a = alone()
+    s = _sim(_model(bodies=IMPACT))
+    other = Simulation(_model(e=0.2, mu=0.9, bodies=_bed_bodies(6, 2)), dt=0.7 * DT, threads=1)
+    gw = Gateway("cpu")
+    run_batched([lambda: s.run(0.006), lambda: other.run(0.004)], gateway=gw)
+    assert gw.max_width == 2
+    for what in ("body_pos", "body_vel", "body_angmom", "body_principal_to_world"):
+        assert np.array_equal(getattr(a.state, what), getattr(s.state, what)), what

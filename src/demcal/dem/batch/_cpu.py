@@ -34,7 +34,6 @@ def run_batch_cpu(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
                   lists, work):
     """Advance every active replica until it stops (``rep.status``), at most ``n_steps``
     steps; returns the steps the longest-running replica did."""
-    dt = params.dt
     for step in range(n_steps):
         control_phase(0, 1, rep, params, bodies)
         if not any_active(rep):
@@ -49,9 +48,9 @@ def run_batch_cpu(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
             fill_phase(0, 1, rep, cells, spheres, walls, lists)
             built_phase(0, 1, rep, spheres, lists)
             built_replica_phase(0, 1, rep)
-        force_phase(0, 1, rep, normal, rolling, spheres, bodies, walls, tables, lists, work, dt)
+        force_phase(0, 1, rep, normal, rolling, spheres, bodies, walls, tables, lists, work)
         tile_phase(0, 1, rep, work)
-        overlap_phase(0, 1, rep, params, work, dt)
+        overlap_phase(0, 1, rep, params, work)
         integrate_phase(0, 1, rep, bodies, spheres, lists, work, params)
-        clock_phase(0, 1, rep, bodies, walls, work, dt)
+        clock_phase(0, 1, rep, bodies, walls, work)
     return n_steps

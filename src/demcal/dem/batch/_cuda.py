@@ -54,7 +54,6 @@ def _batch_kernel(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
     t = cuda.grid(1)  # noqa: F821 - the names below are bound by build_kernel
     stride = cuda.gridsize(1)  # noqa: F821
     grid = cuda.cg.this_grid()  # noqa: F821
-    dt = params.dt
     steps = n_steps
     for step in range(n_steps):
         control_phase(t, stride, rep, params, bodies)  # noqa: F821
@@ -81,15 +80,15 @@ def _batch_kernel(n_steps, normal, rolling, params, rep, cells, tables, bodies, 
             built_replica_phase(t, stride, rep)  # noqa: F821
             grid.sync()
         force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables,  # noqa: F821
-                    lists, work, dt)
+                    lists, work)
         grid.sync()
         tile_phase(t, stride, rep, work)  # noqa: F821
         grid.sync()
-        overlap_phase(t, stride, rep, params, work, dt)  # noqa: F821
+        overlap_phase(t, stride, rep, params, work)  # noqa: F821
         grid.sync()
         integrate_phase(t, stride, rep, bodies, spheres, lists, work, params)  # noqa: F821
         grid.sync()
-        clock_phase(t, stride, rep, bodies, walls, work, dt)  # noqa: F821
+        clock_phase(t, stride, rep, bodies, walls, work)  # noqa: F821
         grid.sync()
     if t == 0:
         out[0] = steps

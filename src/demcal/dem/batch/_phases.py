@@ -46,6 +46,7 @@ from demcal.dem._arrays import (
     STATUS_OVERLAP,
     STATUS_STOP_TIME,
     STATUS_WALL_OVERFLOW,
+    Params,
 )
 from demcal.dem._integrate import advance_body, speed2_bound
 from demcal.dem._search import _cell_hash, _find_history
@@ -115,8 +116,8 @@ def control_phase(t, stride, rep, params, bodies):
     are rebuilt before this step (the CPU engine's criterion: the two largest body
     displacements since the build, half a step ahead, against the skin; the skin grows
     to twice the gap a contact can close within the step). Sets ``rep.building``."""
-    dt = params.dt
     for r in range(t, rep.active.shape[0], stride):
+        dt = rep.dt[r]
         rep.building[r] = 0
         if rep.active[r] == 0:
             continue
@@ -451,8 +452,7 @@ def built_replica_phase(t, stride, rep):
 
 
 @njit(inline="always", cache=True)
-def force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables, lists, work,
-                dt):
+def force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables, lists, work):
     """Per sphere of an active replica: all its contacts (``pair_contact``,
     ``wall_contact``), its sums about its body's centre of mass to ``work.sphere_acc[i]``,
     its walls' reactions to ``work.sphere_wall[i]``, its deepest overlap ratio and its
@@ -470,6 +470,7 @@ def force_phase(t, stride, rep, normal, rolling, spheres, bodies, walls, tables,
         if rep.active[r] == 0:
             continue
         near = rep.near[r]
+        dt = rep.dt[r]
         for g in range(swall.shape[1]):
             for q in range(3):
                 swall[i, g, q] = 0.0
@@ -546,7 +547,7 @@ def tile_phase(t, stride, rep, work):
 
 
 @njit(inline="always", cache=True)
-def overlap_phase(t, stride, rep, params, work, dt):
+def overlap_phase(t, stride, rep, params, work):
     """Per active replica, over its tiles: an overlap ratio above ``max_overlap`` stops
     it before its bodies move (``STATUS_OVERLAP``, this step's forces discarded);
     otherwise this step's force on each of its wall groups, times dt, is added to its
@@ -576,7 +577,7 @@ def overlap_phase(t, stride, rep, params, work, dt):
                 f = 0.0
                 for x in range(x0, x1):
                     f += work.tile_wall[x, g, q]
-                rep.wall_impulse[r, g, q] += f * dt
+                rep.wall_impulse[r, g, q] += f * rep.dt[r]
 
 
 @njit(inline="always", cache=True)
@@ -627,20 +628,25 @@ def integrate_phase(t, stride, rep, bodies, spheres, lists, work, params):
                                                b_omega[b, 0], b_omega[b, 1], b_omega[b, 2],
                                                work.body_reach[b])
             continue
+        # the replica's own time step (the drawn grain sizes set each one's Rayleigh step)
+        p = Params(rep.dt[r], params.gx, params.gy, params.gz, params.domain_lo,
+                   params.domain_hi, params.max_overlap, params.r_max, params.skin_min,
+                   params.skin_max, params.skin_k)
         out, sp2 = advance_body(b, bodies, spheres, (fx, fy, fz, tx, ty, tz, rx, ry, rz, rm),
-                                work.body_inv, work.body_reach[b], params)
+                                work.body_inv, work.body_reach[b], p)
         work.body_out[b] = 1 if out else 0
         work.body_speed2[b] = sp2
 
 
 @njit(inline="always", cache=True)
-def clock_phase(t, stride, rep, bodies, walls, work, dt):
+def clock_phase(t, stride, rep, bodies, walls, work):
     """Per active replica: its bodies' speed bound, its walls' prescribed motion and
     speed bound, its clock; a body outside the domain stops it (``STATUS_LEFT``, the
     first such body's index within the replica in ``info``)."""
     for r in range(t, rep.active.shape[0], stride):
         if rep.active[r] == 0:
             continue
+        dt = rep.dt[r]
         b0, b1 = rep.body_first[r], rep.body_first[r + 1]
         vm = 0.0
         left = -1

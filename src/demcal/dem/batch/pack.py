@@ -38,7 +38,7 @@ class Replicas(NamedTuple):
     """Per replica r (R): ``body_first``, ``sphere_first``, ``wall_first``,
     ``group_first`` (R + 1,) int64 its ranges; ``slot_first``, ``wslot_first`` (R + 1,)
     its pair and wall slot regions; ``n_target`` int64 the steps asked, ``t_stop`` [s];
-    ``done`` int64 steps done; ``status``, ``info`` int64 why it stopped
+    ``dt`` [s] its time step; ``done`` int64 steps done; ``status``, ``info`` int64 why it stopped
     (``_arrays.STATUS_*``, ``_phases.STATUS_TOO_FAST``); ``active``, ``building``,
     ``force_build``, ``first`` uint8; ``time`` [s], ``step`` int64 its clock; ``skin``
     [m]; ``wall_disp`` [m] the walls' displacement bound since its build; ``near`` [m];
@@ -56,6 +56,7 @@ class Replicas(NamedTuple):
     wslot_first: np.ndarray
     n_target: np.ndarray
     t_stop: np.ndarray
+    dt: np.ndarray
     done: np.ndarray
     status: np.ndarray
     info: np.ndarray
@@ -155,13 +156,16 @@ class Batch(NamedTuple):
 
 
 def batch_key(sim) -> tuple:
-    """What replicas of one launch must share: the laws, the time step, gravity, the
-    domain, the overlap limit, and the number of wall groups and materials (each
-    replica's own pair values, walls and wall motions may differ)."""
+    """What replicas of one launch must share: the laws, gravity, the domain, the
+    overlap limit, and the number of wall groups and materials. Each replica's own time
+    step and skin (its grains' drawn sizes set both), pair values, walls and wall
+    motions may differ: the replicas advance step by step together, each by its own dt,
+    each to its own stop."""
     p = sim._params
     return (type(sim._normal).__name__, tuple(sim._normal), type(sim._rolling).__name__,
-            tuple(sim._rolling), p.dt, p.gx, p.gy, p.gz, tuple(p.domain_lo), tuple(p.domain_hi),
-            p.max_overlap, sim.state.walls.n_groups, sim._tables.e_star.shape[0])
+            tuple(sim._rolling), p.gx, p.gy, p.gz, tuple(p.domain_lo), tuple(p.domain_hi),
+            p.max_overlap, sim.state.walls.n_groups,
+            sim._tables.e_star.shape[0])
 
 
 def _current_history(sim):
@@ -195,12 +199,11 @@ def pack(sims, requests) -> Batch:
 
     keys = {batch_key(s) for s in sims}
     if len(keys) != 1:
-        raise InputError("sims", "the replicas of one launch must share laws, time step, "
-                         "gravity, domain, overlap limit, wall groups and materials")
+        raise InputError("sims", "the replicas of one launch must share laws, gravity, "
+                         "domain, overlap limit, wall groups and materials")
     R = len(sims)
     s0 = sims[0]
     params = s0._params
-    dt = params.dt
     nm = s0._tables.e_star.shape[0]
     ng = s0.state.walls.n_groups
     structs, reach, inv, v_top, w_top = [], [], [], [], []
@@ -210,7 +213,7 @@ def pack(sims, requests) -> Batch:
         b_reach = np.empty(st.n_bodies)
         body_reach_kernel(bodies.body_first, bodies.body_count, spheres.sphere_local,
                           spheres.sphere_radius, b_reach)
-        kinematics_kernel(bodies, spheres, 0.5 * dt, b_reach, 1)
+        kinematics_kernel(bodies, spheres, 0.5 * sim._params.dt, b_reach, 1)
         b_inv = np.empty((st.n_bodies, 4))
         inverse_mass_kernel(bodies.body_mass, bodies.body_inertia, b_inv)
         structs.append((bodies, spheres, walls))
@@ -287,19 +290,21 @@ def pack(sims, requests) -> Batch:
                        np.zeros(ntot, np.int64), np.array([n_old], np.int64),
                        np.ascontiguousarray(old_of_new, np.int64), sphere_replica, body_replica)
 
-    skin_cap = 2.0 * params.skin_max
+    skin_cap = 2.0 * max(s._params.skin_max for s in sims)
+    r_max = max(s._params.r_max for s in sims)
     ntile = -(-ns // TILE)
     tile_first = np.concatenate([[0], np.cumsum(ntile)]).astype(np.int64)
     tile_replica = np.repeat(np.arange(R, dtype=np.int64), ntile)
     cells = BatchCells(np.zeros(R * N_BUCKETS, np.int64), np.zeros(R * N_BUCKETS, np.int64),
                        np.zeros(R * N_BUCKETS, np.int64), np.zeros(ntot, np.int64),
                        np.zeros((ntot, 3), np.int64), np.zeros(ntot, np.int64), N_BUCKETS,
-                       float(2.0 * params.r_max + skin_cap))
+                       float(2.0 * r_max + skin_cap))
     rep = Replicas(
         body_first=body_first, sphere_first=sphere_first, wall_first=wall_first,
         group_first=group_first, slot_first=slot_first, wslot_first=wslot_first,
         n_target=np.array([q[0] for q in requests], np.int64),
         t_stop=np.array([q[1] for q in requests], np.float64),
+        dt=np.array([s._params.dt for s in sims], np.float64),
         done=np.zeros(R, np.int64), status=np.zeros(R, np.int64), info=np.zeros(R, np.int64),
         active=np.ones(R, np.uint8), building=np.zeros(R, np.uint8),
         force_build=np.ones(R, np.uint8), first=np.ones(R, np.uint8),
