@@ -55,18 +55,21 @@ def _private_imports(path):
 
 def test_engine_functions_are_short_and_narrow():
     big = [f"{p.relative_to(SRC)}:{line} {name}: {n} lines, {k} parameters"
-           for p in sorted((SRC / "dem").glob("*.py"))
+           for p in sorted((SRC / "dem").rglob("*.py"))
            for name, line, n, k in _functions(p) if n > MAX_LINES or k > MAX_PARAMS]
     assert not big, "\n".join(big)
 
 
 def test_no_private_engine_name_crosses_a_package():
     """Nothing outside demcal.dem imports its private modules or names, and the engine
-    imports none of another package's."""
+    imports none of another package's. The engine's own subpackages (``dem.batch``, the
+    batched backend, which compiles the engine's private contact helpers and laws for
+    the GPU: one source of the physics) are inside it."""
     bad = []
     for p in sorted(SRC.rglob("*.py")):
         inside = p.is_relative_to(SRC / "dem")
         for line, name in _private_imports(p):
-            if inside or name.startswith("demcal.dem."):
+            engine = name.startswith("demcal.dem.")
+            if (inside and not engine) or (engine and not inside):
                 bad.append(f"{p.relative_to(SRC)}:{line} imports {name}")
     assert not bad, "\n".join(bad)
