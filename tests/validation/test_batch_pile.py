@@ -36,13 +36,12 @@ def test_small_piles_have_the_same_statistics_on_both_backends():
     for b in bat:
         assert not isinstance(b, BaseException), repr(b)
     assert gw.max_width == len(SEEDS)  # the four seeds shared their launches
-    for what, tol in (("angle_of_repose_deg", None), ("n_on_plate", None),
-                      ("pile_height_mm", None)):
+    # two samples of one distribution: the difference of their means within 3 of its
+    # standard errors (the SDs pooled; at least 1 deg / 1 grain / 0.5 mm)
+    for what, floor in (("angle_of_repose_deg", 1.0), ("n_on_plate", 1.0),
+                        ("pile_height_mm", 0.5)):
         c = np.array([getattr(r, what) for r in cpu], float)
         b = np.array([getattr(r, what) for r in bat], float)
-        # two samples of one distribution: the difference of their means within 3 of
-        # its standard errors (the SDs pooled; 1 grain / 0.5 mm / 1 deg at least)
-        floor = {"angle_of_repose_deg": 1.0, "n_on_plate": 1.0, "pile_height_mm": 0.5}[what]
         se = max(np.sqrt((c.var(ddof=1) + b.var(ddof=1)) / len(SEEDS)), floor)
         assert abs(c.mean() - b.mean()) < 3 * se, (what, c, b)
     for c, b in zip(cpu, bat, strict=True):
