@@ -251,13 +251,15 @@ class CudaDriver:
         width = max(ns, nb, batch.cells.count.shape[0], len(batch.sims), 1)
         spec = k.specialize(int(n_steps), batch.normal, batch.rolling, *dev, out)
         blocks = math.ceil(width / THREADS)
-        limit = getattr(spec, "max_cooperative_grid_blocks", None)
         threads = THREADS
-        if limit is None:
+        if _simulated():
             # numba-cuda's simulator (one OS thread per CUDA thread): a small grid
             blocks, threads = min(blocks, SIMULATOR_GRID[0]), SIMULATOR_GRID[1]
         else:
-            blocks = min(blocks, limit(THREADS))  # a cooperative grid is co-resident
+            # a cooperative grid must be co-resident: at most this many blocks (a method
+            # of the compiled kernel, not of the specialised dispatcher)
+            compiled = next(iter(spec.overloads.values()))
+            blocks = min(blocks, compiled.max_cooperative_grid_blocks(THREADS))
         spec[blocks, threads](int(n_steps), batch.normal, batch.rolling, *dev, out)
         cuda.synchronize()
         for host, d in pairs:
