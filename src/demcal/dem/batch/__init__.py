@@ -13,6 +13,6 @@
 Nothing here is imported by ``import demcal``; numba-cuda only by the ``cuda`` backend.
 """
 
-from demcal.dem.batch.gateway import BACKENDS, Gateway, run_batched
+from demcal.dem.batch.gateway import BACKENDS, BatchCancelled, Gateway, run_batched
 
-__all__ = ["BACKENDS", "Gateway", "run_batched"]
+__all__ = ["BACKENDS", "BatchCancelled", "Gateway", "run_batched"]

@@ -19,6 +19,8 @@ cells allow (``_phases.STATUS_TOO_FAST``) finishes its chunk on the CPU engine.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import contextlib
 import threading
 from collections import defaultdict
 
@@ -31,8 +33,12 @@ from demcal.errors import InputError
 BACKENDS = ("cpu", "cuda")
 
 
+class BatchCancelled(RuntimeError):
+    """The gateway was cancelled (:meth:`Gateway.cancel`): raised by a task's next chunk."""
+
+
 class _Request:
-    __slots__ = ("sim", "n_steps", "t_stop", "result", "error", "done")
+    __slots__ = ("sim", "n_steps", "t_stop", "result", "error", "done", "thread")
 
     def __init__(self, sim, n_steps, t_stop):
         self.sim = sim
@@ -41,6 +47,18 @@ class _Request:
         self.result = None
         self.error = None
         self.done = False
+        self.thread = threading.get_ident()
+
+
+class _Task:
+    """A task of :meth:`Gateway.start_task`: its thread, and whether it was stopped
+    (then it no longer counts as live, and its next chunk raises)."""
+
+    __slots__ = ("thread", "stopped")
+
+    def __init__(self):
+        self.thread = None
+        self.stopped = None  # a BatchCancelled once stopped
 
 
 class Gateway:
@@ -49,6 +67,12 @@ class Gateway:
     ``backend``: ``"cpu"`` or ``"cuda"``; ``max_steps``: the longest launch [steps].
     ``launches``, ``replica_steps``, ``sphere_steps`` count what it ran (for the
     benchmarks: sphere-steps per second).
+
+    A round runs in the thread of one of its tasks, with the lock released: tasks can be
+    started (a campaign submitting its next run), end or be stopped meanwhile without
+    waiting for it. The tasks of a running round count as live and not waiting, and
+    ``_busy`` keeps a second round from starting; a round that became due meanwhile is
+    started by one of its waiting tasks once the first ends.
     """
 
     def __init__(self, backend="cpu", max_steps=5000):
@@ -64,6 +88,10 @@ class Gateway:
         self.sphere_steps = 0
         self.max_width = 0
         self._driver = None
+        self._busy = False  # a round is running (outside the lock)
+        self._cancelled: BatchCancelled | None = None
+        self._tasks: dict[cf.Future, _Task] = {}  # of start_task, until they end
+        self._stopped: dict[int, BatchCancelled] = {}  # thread id -> why
 
     # --- the tasks' side -----------------------------------------------------------
     def register(self):
@@ -73,33 +101,135 @@ class Gateway:
     def unregister(self):
         with self._cv:
             self._live -= 1
-            self._maybe_launch()
+            self._cv.notify_all()  # the waiting tasks may now be all the live ones
+
+    @contextlib.contextmanager
+    def holding(self):
+        """No round starts while this is held: the tasks started inside it share their
+        first round (the holder counts as one more live task that is not waiting)."""
+        self.register()
+        try:
+            yield self
+        finally:
+            self.unregister()
+
+    def start_task(self, fn, args=(), kwargs=None, future=None, name=None) -> cf.Future:
+        """Run ``fn(*args, **kwargs)`` in a new thread whose simulations join this
+        gateway's rounds; returns a :class:`concurrent.futures.Future` of its value (or
+        the exception it raised). ``future``: a pending future to resolve instead of a
+        new one (a cancelled one is returned as it is). The task is registered before
+        its thread starts, and unregistered after its future is resolved, so that a
+        done-callback that starts the next task registers it before the rounds go on
+        without this one."""
+        f = future if future is not None else cf.Future()
+        if not f.set_running_or_notify_cancel():
+            return f
+        kwargs = {} if kwargs is None else kwargs
+        task = _Task()
+
+        def work():
+            with self._cv:
+                task.thread = threading.get_ident()
+                if task.stopped is not None:  # stopped before it began
+                    self._stopped[task.thread] = task.stopped
+            set_gateway(self)
+            try:
+                value = fn(*args, **kwargs)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller via the future
+                f.set_exception(exc)
+            else:
+                f.set_result(value)
+            finally:
+                set_gateway(None)
+                with self._cv:
+                    self._tasks.pop(f, None)
+                    self._stopped.pop(task.thread, None)
+                    if task.stopped is None:  # a stopped task left the count already
+                        self._live -= 1
+                    self._cv.notify_all()
+
+        t = threading.Thread(target=work, daemon=True, name=name or "demcal-batch")
+        with self._cv:
+            self._live += 1
+            self._tasks[f] = task
+        try:
+            t.start()
+        except BaseException:
+            with self._cv:
+                self._live -= 1
+                self._tasks.pop(f, None)
+                self._cv.notify_all()
+            raise
+        return f
+
+    def stop_task(self, future, reason="the task was stopped") -> bool:
+        """Stop the task of ``future`` (of :meth:`start_task`) as far as a thread can be:
+        it leaves the batch at once (the others no longer wait for it) and its next
+        chunk, or the one it waits for, raises :class:`BatchCancelled`; a round it is in
+        finishes first. False if it had ended."""
+        with self._cv:
+            task = self._tasks.get(future)
+            if task is None or task.stopped is not None:
+                return False
+            task.stopped = BatchCancelled(reason)
+            if task.thread is not None:
+                self._stopped[task.thread] = task.stopped
+            self._live -= 1
+            for q in [q for q in self._waiting if q.thread == task.thread]:
+                self._waiting.remove(q)
+                q.error, q.done = task.stopped, True
+            self._cv.notify_all()
+        return True
 
     def run_chunk(self, sim, n_steps, t_stop):
         """Called by ``Simulation._run_chunk`` in a task's thread: returns (steps done,
-        status, info) once the batch it joined has run."""
+        status, info) once the batch it joined has run. The last task to wait runs the
+        round."""
         req = _Request(sim, n_steps, t_stop)
         with self._cv:
+            why = self._cancelled or self._stopped.get(req.thread)
+            if why is not None:
+                raise why
             self._waiting.append(req)
-            self._maybe_launch()
             while not req.done:
-                self._cv.wait()
+                if self._due():
+                    self._run_round()
+                else:
+                    self._cv.wait()
         if req.error is not None:
             raise req.error
         return req.result
 
+    def cancel(self, reason="the batch was cancelled"):
+        """Fail every chunk waiting now and every later one with :class:`BatchCancelled`
+        (a thread cannot be killed: each task ends at its next chunk, a round running
+        now first finishes)."""
+        with self._cv:
+            self._cancelled = BatchCancelled(reason)
+            for q in self._waiting:
+                q.error, q.done = self._cancelled, True
+            self._waiting = []
+            self._cv.notify_all()
+
     # --- the rounds ----------------------------------------------------------------
-    def _maybe_launch(self):
-        """With the lock held: when every live task waits, run their chunks."""
-        if not self._waiting or len(self._waiting) < self._live:
-            return
+    def _due(self):
+        """With the lock held: every live task waits, and no round runs."""
+        return not self._busy and bool(self._waiting) and len(self._waiting) >= self._live
+
+    def _run_round(self):
+        """With the lock held: run the waiting chunks, the lock released meanwhile."""
         reqs, self._waiting = self._waiting, []
+        self._busy = True
+        self._cv.release()
         try:
             self._round(reqs)
         except BaseException as exc:  # noqa: BLE001 - handed to every waiting task
             for q in reqs:
                 if not q.done:
                     q.error = exc
+        finally:
+            self._cv.acquire()
+            self._busy = False
         for q in reqs:
             q.done = True
         self._cv.notify_all()
@@ -161,25 +291,6 @@ def run_batched(tasks, backend="cpu", max_steps=5000, gateway=None):
     simulations batched; returns, in order, each task's value or the exception it raised.
     ``gateway``: a :class:`Gateway` to use (and read its counters afterwards)."""
     gw = gateway if gateway is not None else Gateway(backend, max_steps)
-    out = [None] * len(tasks)
-
-    def work(k, fn):
-        set_gateway(gw)
-        try:
-            out[k] = fn()
-        except BaseException as exc:  # noqa: BLE001 - returned to the caller
-            out[k] = exc
-        finally:
-            set_gateway(None)
-            gw.unregister()
-
-    threads = []
-    for k, fn in enumerate(tasks):
-        gw.register()
-        threads.append(threading.Thread(target=work, args=(k, fn), daemon=True,
-                                        name=f"demcal-batch-{k}"))
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return out
+    with gw.holding():  # every task in the first round
+        futures = [gw.start_task(fn, name=f"demcal-batch-{k}") for k, fn in enumerate(tasks)]
+    return [f.exception() if f.exception() is not None else f.result() for f in futures]
