@@ -5,7 +5,8 @@ Importing this package is light; the names below are loaded on first use.
 - :class:`Study` (``schema``): the typed study, ``Study.from_dict`` / ``to_dict``;
   :func:`load_study`, :func:`dump_study`
 - :class:`Store` (``store``): one SQLite row per simulation, resume and reuse
-- :class:`LocalExecutor`, :class:`DaskExecutor`, :class:`SerialExecutor` (``executors``)
+- :class:`LocalExecutor`, :class:`DaskExecutor`, :class:`SerialExecutor`,
+  :class:`BatchExecutor` (``executors``)
 - :class:`Campaign` (``workflow``): the study's route, its stages in ``stages`` (one
   module each, a frozen outcome each); :func:`plan`; ``BayesCampaign`` (``bayes``)
 - :class:`Runner` (``runner``): one invocation's store, executor and decision log;
@@ -23,7 +24,8 @@ _NAMES = {
     "Study": "schema", "load_study": "schema", "dump_study": "schema",
     "Store": "store",
     "LocalExecutor": "executors", "DaskExecutor": "executors",
-    "SerialExecutor": "executors", "make_executor": "executors",
+    "SerialExecutor": "executors", "BatchExecutor": "executors",
+    "make_executor": "executors",
     "Campaign": "workflow", "CampaignIncomplete": "runner", "plan": "workflow",
     "Runner": "runner", "run_seed": "runner",
     "CampaignResult": "results", "result_json": "results",

@@ -10,6 +10,9 @@ one task now (a run past its timeout) and says how.
   with ``NUMBA_NUM_THREADS=1`` so that N workers use N cores and no more.
 - :class:`DaskExecutor`: a Dask distributed cluster, by scheduler address, or
   ``"local"`` for a :class:`distributed.LocalCluster` of single-threaded workers.
+- :class:`BatchExecutor` (``--executor gpu``): every task in a thread of this process,
+  their simulations advanced together as one batch (:mod:`demcal.dem.batch`: one
+  cooperative CUDA launch per round, or the same phases on the CPU as a reference).
 
 Results depend only on the task's inputs (seeds included), never on the backend.
 
@@ -356,6 +359,173 @@ class LocalExecutor:
         self._slots = []
 
 
+#: what ``--executor`` / ``[run] executor`` accept
+EXECUTORS = ("local", "serial", "dask", "gpu")
+#: what ``--gpu-backend`` / ``[run] gpu_backend`` accept (:data:`demcal.dem.batch.BACKENDS`)
+GPU_BACKENDS = ("cuda", "cpu")
+#: default batch width of the gpu executor (tasks in flight at once)
+DEFAULT_WIDTH = 64
+
+
+def check_gpu_backend(backend: str, where: str = "--gpu-backend") -> None:
+    """Raise InputError naming ``where`` unless ``backend`` can run here: one of
+    :data:`GPU_BACKENDS`, and for ``"cuda"`` numba-cuda importable and a GPU visible
+    (``numba.cuda.is_available()``). Cheap: nothing is compiled."""
+    from demcal.errors import InputError
+
+    if backend not in GPU_BACKENDS:
+        raise InputError(where, f"expected one of {', '.join(GPU_BACKENDS)}, got {backend!r}")
+    if backend != "cuda":
+        return
+    try:
+        from numba import cuda
+    except ImportError as exc:
+        raise InputError(where, f"cuda needs numba-cuda ({exc}); install it, or use "
+                         "cpu (the batched reference on the CPU)") from None
+    if not cuda.is_available():
+        raise InputError(where, "cuda needs an NVIDIA GPU and its driver, and "
+                         "numba.cuda.is_available() is False on this machine; use cpu (the "
+                         "batched reference on the CPU) or another executor")
+
+
+class BatchExecutor:
+    """Every task in a thread of this process under one shared
+    :class:`~demcal.dem.batch.Gateway`: whenever all the tasks in flight wait for their
+    simulation's next chunk, the gateway advances all those simulations together, as one
+    batch (``backend="cuda"``: one cooperative launch per round on the GPU; ``"cpu"``:
+    the same phases compiled for the CPU, serially: the reference, for testing a
+    campaign's batched path without a GPU, not a fast path).
+
+    ``width``: tasks in flight at once (``workers``; the rest wait in a queue and start
+    as tasks end), so that a campaign stage of up to ``width`` runs is one batch. The
+    tasks are the campaign's unchanged ``execute_run``: same inputs, same hashes, same
+    store; their results agree with the CPU engine's to rounding (the sums run in
+    another order), which a chaotic pile grows.
+
+    A thread cannot be killed: :meth:`stop` drops a queued task, and takes a running
+    one out of the batch, to fail at its next chunk
+    (:class:`~demcal.dem.batch.BatchCancelled`); ``shutdown(cancel=True)`` fails them
+    all so and does not wait (the threads are daemons). A run whose Python work between
+    chunks never ends holds every other task of its batch until the campaign's timeout
+    stops it.
+    """
+
+    name = "gpu"
+
+    def __init__(self, backend: str = "cuda", width: int = DEFAULT_WIDTH,
+                 max_steps: int = 5000, where: str = "--gpu-backend"):
+        from demcal.errors import InputError
+
+        check_gpu_backend(backend, where)
+        if isinstance(width, bool) or not isinstance(width, int) or width < 1:
+            raise InputError("--workers", f"the gpu executor's batch width must be an "
+                             f"integer >= 1, got {width!r}")
+        from demcal.dem.batch import Gateway
+
+        self.backend = backend
+        self.workers = int(width)
+        self.gateway = Gateway(backend, max_steps)
+        self._lock = threading.Lock()
+        self._queue: collections.deque = collections.deque()
+        self._active: set[cf.Future] = set()  # started, not ended
+        self._closing = False
+        self._n = 0
+
+    def submit(self, fn, *args, **kwargs) -> cf.Future:
+        f: cf.Future = cf.Future()
+        with self._lock:
+            if self._closing:
+                raise RuntimeError("cannot submit to a BatchExecutor after shutdown")
+            self._queue.append((f, fn, args, kwargs))
+        f.add_done_callback(self._ended)
+        self._fill()
+        return f
+
+    def as_completed(self, futures: Iterable[Any], timeout: float | None = None) -> Iterator:
+        return cf.as_completed(list(futures), timeout=timeout)
+
+    def stop(self, future) -> str:
+        """Stop the task of ``future`` (a run past its timeout) as far as a thread can
+        be stopped: a queued task is dropped; a running one leaves the batch at once (the
+        others no longer wait for it) and fails at its next chunk, or the one it waits
+        for (:meth:`demcal.dem.batch.Gateway.stop_task`). Its thread cannot be killed:
+        one stuck in Python runs on, in the background, holding its slot of ``width``
+        until it ends. Returns what was done, in words."""
+        with self._lock:
+            queued = [t for t in self._queue if t[0] is future]
+            for task in queued:
+                self._queue.remove(task)
+        if queued:
+            future.cancel()  # outside the lock: its done-callback takes it
+            return "never started"
+        if self.gateway.stop_task(future, "stopped by the campaign (past its timeout)"):
+            return "taken out of the batch; its thread ends at its next chunk"
+        return "already finished"
+
+    def shutdown(self, cancel: bool = False) -> None:
+        """Wait for every task (``cancel=False``); or drop the queued ones, fail the
+        running ones at their next chunk (:meth:`demcal.dem.batch.Gateway.cancel`) and
+        return at once (``cancel=True``: the threads are daemons)."""
+        with self._lock:
+            self._closing = True
+            queued = [t[0] for t in self._queue] if cancel else []
+            if cancel:
+                self._queue.clear()
+        if cancel:
+            for f in queued:
+                f.cancel()
+            self.gateway.cancel("the gpu executor was shut down")
+            return
+        while True:
+            with self._lock:
+                left = [t[0] for t in self._queue] + list(self._active)
+            if not left:
+                return
+            cf.wait(left)
+
+    def counts(self) -> dict:
+        """What the gateway ran: launches, replica-steps, sphere-steps, widest batch."""
+        g = self.gateway
+        return {"launches": g.launches, "replica_steps": g.replica_steps,
+                "sphere_steps": g.sphere_steps, "max_width": g.max_width}
+
+    # ------------------------------------------------------------------ dispatch
+    def _fill(self) -> None:
+        """Start queued tasks while fewer than ``width`` run."""
+        while True:
+            with self._lock:
+                if not self._queue or len(self._active) >= self.workers:
+                    return
+                f, fn, args, kwargs = self._queue.popleft()
+                if f.cancelled():
+                    continue
+                self._active.add(f)
+                self._n += 1
+                name = f"demcal-gpu-{self._n}"
+            self.gateway.start_task(fn, args, kwargs, future=f, name=name)
+
+    def _ended(self, f) -> None:
+        # in the task's thread, before it leaves the gateway: the next task joins the
+        # rounds before they go on without this one
+        with self._lock:
+            self._active.discard(f)
+        self._fill()
+
+
+def describe(executor) -> dict:
+    """What ran a campaign's simulations, for its result (``results.json``'s
+    ``executor``): name, workers, and for the gpu executor its backend."""
+    d = {"name": getattr(executor, "name", "?"), "workers": getattr(executor, "workers", 1)}
+    if getattr(executor, "backend", None) is not None:
+        d["backend"] = executor.backend
+    return d
+
+
+def executor_text(d: dict) -> str:
+    """``describe``'s dict in words: ``local``, ``gpu (cuda backend)``."""
+    return d.get("name", "?") + (f" ({d['backend']} backend)" if d.get("backend") else "")
+
+
 def _one_thread_plugin_class():
     from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -448,10 +618,49 @@ class DaskExecutor:
                 self._cluster.close()
 
 
-def make_executor(workers: int | None = None, scheduler: str | None = None):
-    """``--scheduler ADDR|local`` -> Dask; ``--workers 0`` -> serial; else local processes."""
-    if scheduler:
-        return DaskExecutor(scheduler, workers=workers)
-    if workers == 0:
+def check_executor(executor: str | None = None, workers: int | None = None,
+                   scheduler: str | None = None, gpu_backend: str | None = None,
+                   where: str = "--executor", backend_where: str = "--gpu-backend",
+                   scheduler_where: str = "--scheduler") -> None:
+    """Raise InputError naming the option for a choice that cannot run, before any run:
+    an unknown executor, a gpu backend that cannot run here (:func:`check_gpu_backend`),
+    options that contradict it (``--scheduler`` with another executor than dask, a
+    gpu backend without the gpu executor, a negative ``--workers``)."""
+    from demcal.errors import InputError
+
+    if executor is not None and executor not in EXECUTORS:
+        raise InputError(where, f"expected one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if workers is not None and (isinstance(workers, bool) or workers < 0):
+        raise InputError("--workers", f"must be >= 0, got {workers!r}")
+    if scheduler and executor not in (None, "dask"):
+        raise InputError(scheduler_where, f"a Dask scheduler needs the dask executor, not "
+                         f"{where} {executor}")
+    if executor == "gpu":
+        if workers == 0:
+            raise InputError("--workers", "the gpu executor's batch width must be >= 1 "
+                             "(0 means serial: --executor serial)")
+        check_gpu_backend(gpu_backend or "cuda", backend_where)
+    elif gpu_backend is not None:
+        raise InputError(backend_where, f"applies to the gpu executor only ({where} gpu), "
+                         f"not to {executor or 'the default executor'}")
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None,
+                  executor: str | None = None, gpu_backend: str | None = None,
+                  where: str = "--executor", backend_where: str = "--gpu-backend",
+                  scheduler_where: str = "--scheduler"):
+    """Without ``executor``: ``--scheduler ADDR|local`` -> Dask; ``--workers 0`` ->
+    serial; else local processes. ``executor`` (one of :data:`EXECUTORS`) names it:
+    ``"gpu"`` is a :class:`BatchExecutor` of ``gpu_backend`` (default ``"cuda"``) and
+    batch width ``workers`` (default :data:`DEFAULT_WIDTH`); ``"dask"`` uses
+    ``scheduler`` (default ``"local"``). Checked first (:func:`check_executor`)."""
+    check_executor(executor, workers, scheduler, gpu_backend, where, backend_where,
+                   scheduler_where)
+    if executor == "gpu":
+        return BatchExecutor(gpu_backend or "cuda", workers or DEFAULT_WIDTH,
+                             where=backend_where)
+    if executor == "dask" or (executor is None and scheduler):
+        return DaskExecutor(scheduler or "local", workers=workers)
+    if executor == "serial" or (executor is None and workers == 0):
         return SerialExecutor()
-    return LocalExecutor(workers)
+    return LocalExecutor(workers or None)

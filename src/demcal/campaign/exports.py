@@ -83,6 +83,7 @@ def summary(result: dict) -> dict:
         "validation": val,
         "runs": result["runs"],
         "wall_s": result.get("wall_s"),
+        "executor": result.get("executor"),
     }
     # where the target would be when a route did not reach it (demcal.campaign.reach)
     reach = ((result.get("bayes") or {}).get("reach")

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .executors import executor_text
 from .files import atomic_write
 from .render import fmt, html_table, md_table, nan, plt, save_png
 from .results import CampaignResult, StudySummary, result_json
@@ -196,7 +197,7 @@ def _head(r: CampaignResult) -> list:
         ["replicates per design point", st.replicates],
         ["significance level", st.alpha],
         ["engine", r.engine_version],
-        ["executor", f"{r.executor['name']} x {r.executor['workers']}"],
+        ["executor", f"{executor_text(r.executor)} x {r.executor['workers']}"],
         ["simulations", f"{runs.total} used: {runs.computed} computed in this invocation, "
                         f"{runs.reused} reused from the store"],
         ["wall time of this invocation", f"{r.wall_s:.1f} s"],

@@ -39,6 +39,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from .executors import describe, executor_text
 from .presets import apply_preset
 from .results import CampaignResult, StudySummary, result_json
 from .runner import CampaignIncomplete, Runner, RunSpec
@@ -138,7 +139,7 @@ class Campaign:
             f"demcal calibrate{'' if self.method == 'pb' else ' --method ' + self.method}: "
             f"study {self.study.name!r}, preset {p.name} "
             f"({p.label or 'as the study file sets'}), {what}, executor "
-            f"{getattr(self.runner.executor, 'name', '?')} x{self.runner.workers}")
+            f"{executor_text(describe(self.runner.executor))} x{self.runner.workers}")
 
     def result(self, t0: float, point: Point, validation: dict, **parts) -> CampaignResult:
         """The invocation's result: what every route records, and the route's ``parts``."""
@@ -148,7 +149,7 @@ class Campaign:
             preset={"name": self.preset_obj.name, "label": self.preset_obj.label,
                     **self.preset_obj.to_dict()},
             engine_version=run.engine_version,
-            executor={"name": getattr(run.executor, "name", "?"), "workers": run.workers},
+            executor={**describe(run.executor), "workers": run.workers},
             decisions=tuple(run.decisions), validation=validation,
             calibrated=final_table(self.study, point), runs=run.counts(),
             wall_s=time.time() - t0, method=self.method, **parts)

@@ -1,6 +1,7 @@
 """``demcal calibrate``: run a calibration campaign from a study file.
 
     demcal calibrate [STUDY.toml] [--method pb|bayes] [--store FILE.sqlite] [--workers N]
+                     [--executor local|serial|dask|gpu] [--gpu-backend cuda|cpu]
                      [--scheduler ADDR|local] [--preset quick|faithful] [--out DIR] [--json]
 
 Without STUDY the shipped wheat 2025 study runs. ``--method pb`` (the default) is the
@@ -11,7 +12,9 @@ so that the two share runs and each report compares them. The study is validated
 the output folder and the store checked (writable, room, no other campaign on the store), before
 any simulation. Every simulation is kept in the SQLite store as it finishes; running the
 same command again resumes (finished runs are reused, failed and interrupted ones are
-computed again). SIGINT, SIGTERM and SIGHUP stop the campaign cleanly (exit status 128 +
+computed again), whatever the executor: ``--executor gpu`` runs a stage's simulations
+together as one batch (:class:`demcal.campaign.executors.BatchExecutor`) on the same
+store with the same hashes. SIGINT, SIGTERM and SIGHUP stop the campaign cleanly (exit status 128 +
 the signal's number) and say how to resume. Progress goes to stderr; ``--json`` prints
 the final parameter table and the validation result as one JSON object on stdout.
 """
@@ -26,6 +29,8 @@ from pathlib import Path
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from demcal.campaign.executors import DEFAULT_WIDTH, EXECUTORS, GPU_BACKENDS
+
     p = argparse.ArgumentParser(
         prog="demcal calibrate",
         description="Run a study's calibration campaign (screening, steepest ascent, "
@@ -41,9 +46,21 @@ def build_parser() -> argparse.ArgumentParser:
                    "bayes without --out: the PB route's default store)")
     p.add_argument("--workers", type=int, default=None,
                    help="simultaneous simulations (default: number of cores; 0 = serial, "
-                   "in this process)")
+                   "in this process; with --executor gpu: the batch width, default "
+                   f"{DEFAULT_WIDTH})")
     p.add_argument("--scheduler", help="Dask scheduler address, or 'local' for a local "
                    "Dask cluster (default: local processes)")
+    p.add_argument("--executor", choices=EXECUTORS, default=None,
+                   help="where the simulations run: local processes, serial (this "
+                   "process), dask (--scheduler, default a local cluster), gpu (the runs "
+                   "of a stage advanced together as one batch, demcal.dem.batch); "
+                   "default: the study file's [run] executor, else local (or dask with "
+                   "--scheduler, serial with --workers 0)")
+    p.add_argument("--gpu-backend", choices=GPU_BACKENDS, default=None,
+                   help="with --executor gpu: cuda (an NVIDIA GPU, numba-cuda; default) or "
+                   "cpu (the same batched phases on the CPU, serially: a reference for "
+                   "testing the batched path, slow); default: the study file's [run] "
+                   "gpu_backend, else cuda")
     p.add_argument("--preset", help="faithful (the study-sized campaign) or quick "
                    "(a demonstration in under 30 minutes on 2 cores); default: the study's")
     p.add_argument("--out", help="output folder (default: demcal-out/STUDY-PRESET)")
@@ -65,10 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _plan(study, args) -> int:
-    from demcal.campaign.executors import default_workers
+    from demcal.campaign.executors import DEFAULT_WIDTH, default_workers
     from demcal.campaign.workflow import plan
 
-    workers = args.workers or default_workers()
+    workers = args.workers or (DEFAULT_WIDTH if args.executor_choice[0] == "gpu"
+                               else default_workers())
     if args.method == "bayes":
         from demcal.campaign.bayes import plan
 
@@ -125,10 +143,18 @@ def main(argv: list[str]) -> int:
 
         study = study.with_changes(reach=ReachSettings(
             extend_ranges=True, limits=dict(study.reach.limits) if study.reach else {}))
+    from demcal.campaign.executors import check_executor
+    from demcal.campaign.schema.run import executor_choice
+
+    # the command line's executor, else the study file's [run]; named where it came from
+    args.executor_choice = executor_choice(study.run, args.executor, args.gpu_backend)
     if args.plan:
         return _plan(study, args)
     if args.workers is not None and args.workers < 0:
         raise InputError("--workers", "must be >= 0")
+    ex, gb, ex_where, gb_where = args.executor_choice
+    # before any run: an executor that cannot run here (no GPU for cuda) stops now
+    check_executor(ex, args.workers, args.scheduler, gb, ex_where, gb_where)
     run_study, preset = apply_preset(study, args.preset)
     from demcal.campaign.tasks import get_test
 
@@ -192,7 +218,8 @@ def _run(args, study, preset, out, store, store_path, command, stream) -> int:
     executor = None
     try:
         with stop_signals():
-            executor = make_executor(args.workers, args.scheduler)
+            ex, gb, ex_where, gb_where = args.executor_choice
+            executor = make_executor(args.workers, args.scheduler, ex, gb, ex_where, gb_where)
             inv = store.begin_invocation(study.name, preset.name, command)
             camp = Campaign(study, store, executor, preset=preset.name, out_dir=out,
                             stream=stream, progress_interval=args.progress_every,

@@ -12,6 +12,7 @@
                          [--speed V] [--travel-mm T] [--out-dir DIR] [--json] ...
     demcal virtual level-uq --campaign DIR [--pb DIR] [--samples N] [--replicates K]
                             --out DIR [--workers W] [--dask ADDRESS]
+                            [--executor local|serial|dask|gpu] [--gpu-backend cuda|cpu]
 
 ``--study FILE`` runs that study file's particle (its [materials], [grain] and [bench]
 pair table; for repose also its [virtual_test]: grain count, shear modulus, apparatus;
@@ -171,9 +172,20 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--out", metavar="DIR", required=True, help="folder for the outputs")
     q.add_argument("--store", metavar="FILE", default=None,
                    help="run store (default: OUT/level_runs.sqlite)")
-    q.add_argument("--workers", type=int, default=1)
+    from demcal.campaign.executors import DEFAULT_WIDTH, EXECUTORS, GPU_BACKENDS
+
+    q.add_argument("--workers", type=int, default=None,
+                   help="simultaneous simulations (default 1; 0 = serial, in this process; "
+                   f"with --executor gpu: the batch width, default {DEFAULT_WIDTH})")
     q.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="a Dask scheduler to run the simulations on")
+    q.add_argument("--executor", choices=EXECUTORS, default=None,
+                   help="where the simulations run (as demcal calibrate --executor; gpu: "
+                   "all of them advanced together as one batch); default: the study "
+                   "file's [run] executor, else local")
+    q.add_argument("--gpu-backend", choices=GPU_BACKENDS, default=None,
+                   help="with --executor gpu: cuda (default) or cpu (the batched "
+                   "reference on the CPU, for testing)")
     q.add_argument("--json", action="store_true")
     q.add_argument("--quiet", action="store_true")
     return p

@@ -27,7 +27,7 @@ module            section                holds
 ``presets``       ``[presets]``          :class:`Preset`, ``BUILTIN_PRESETS`` (the built-in
                                          presets are :mod:`demcal.campaign.presets`)
 ``bayes``         ``[bayes]``            :class:`BayesSettings`, :class:`BayesTarget`
-``run``           ``[run]``              :class:`RunSettings` (the per-run timeout)
+``run``           ``[run]``              :class:`RunSettings` (the per-run timeout, the executor)
 ``reach``         ``[reach]``            :class:`ReachSettings` (widening ranges, limits)
 ``study``         the whole file         :class:`Study` (the checks that span sections),
                                          :func:`load_study`, :func:`dump_study`

@@ -1,0 +1,327 @@
+"""The gpu executor (``--executor gpu``: :class:`BatchExecutor`) on its CPU backend.
+
+The backend here is ``"cpu"``: the batched phases compiled for the CPU and run serially
+(``demcal.dem.batch``), the reference of the CUDA one; the executor, the gateway and the
+campaign plumbing are the same for both. The real test is the sphere drop of the bench
+(:func:`demcal.virtual.bench.run_drop`): one contact with the plate, so a batched
+replica follows its CPU engine run to rounding (``tests/physics/test_batch.py``: 1e-12
+relative for one contact) and the measured rebound must agree as tightly.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import replace
+
+import pytest
+from test_campaign_standin import register_standin, standin_toml
+
+from demcal.campaign.executors import (
+    BatchExecutor,
+    SerialExecutor,
+    check_executor,
+    describe,
+    make_executor,
+)
+from demcal.campaign.runner import Runner
+from demcal.campaign.schema import RunSettings, load_study
+from demcal.campaign.store import Store
+from demcal.campaign.tasks import VirtualTest, register
+from demcal.errors import InputError
+
+#: the drop of the bench: height [mm] (short: the sphere starts 2 mm above contact)
+HEIGHT_MM = 40.0
+#: restitution of the wheat-steel pair at each design point
+POINTS = (0.3, 0.45, 0.6)
+
+
+def drop_bench(plate="steel", n_grains=1, seed=0, pairs=None, system=None, **_):
+    """A campaign virtual test that is a real simulation: the bench's sphere drop on the
+    plate; the response is the measured restitution sqrt(h_r / h_0)."""
+    from demcal.virtual.bench import run_drop
+
+    r = run_drop(shape="sphere", plate=plate, height_mm=HEIGHT_MM, pairs=pairs,
+                 system=system, seed=seed)
+    return {"restitution_measured": r.restitution_measured,
+            "rebound_height_mm": r.rebound_height_mm, "simulated_s": r.simulated_s}
+
+
+def _drop_runner(store, executor, tmp_path):
+    register("drop-bench", drop_bench, version="drop-bench 1")
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="drop-bench"),
+                target=replace(s.target, response="restitution_measured"))
+    return Runner(s, VirtualTest("drop-bench", drop_bench, "drop-bench 1"), store, executor,
+                  tmp_path / "out")
+
+
+def _specs(runner):
+    return [runner.spec("screening", f"p{i}", 0, 1000 + i, "steel",
+                        {"wheat-steel.restitution": e}) for i, e in enumerate(POINTS)]
+
+
+@pytest.fixture(scope="module")
+def drop_runs(tmp_path_factory):
+    """The stage of three drops, once on the CPU engine (serial executor, its own store)
+    and once as one batch (gpu executor, cpu backend, another store); then each store
+    run again by the other executor."""
+    tmp = tmp_path_factory.mktemp("drops")
+    out = {}
+    for name, make in (("serial", SerialExecutor), ("gpu", lambda: BatchExecutor("cpu", 4))):
+        ex = make()
+        store = Store(tmp / f"{name}.sqlite")
+        run = _drop_runner(store, ex, tmp / name)
+        t0 = time.perf_counter()
+        got = run.run_batch("screening", _specs(run))
+        wall = time.perf_counter() - t0
+        ex.shutdown()
+        out[name] = {"runner": run, "store": store, "responses": got, "executor": ex,
+                     "wall_s": wall, "runs": {r.input_hash: r for r in store.all_runs()}}
+    for name, other in (("serial", "gpu"), ("gpu", "serial")):
+        ex = BatchExecutor("cpu", 4) if other == "gpu" else SerialExecutor()
+        run = _drop_runner(out[name]["store"], ex, tmp / f"{name}-again")
+        run.run_batch("screening", _specs(run))
+        ex.shutdown()
+        out[name]["again"] = run.counts()
+    return out
+
+
+def test_a_stage_of_drops_is_one_batch_with_the_cpu_engine_s_results(drop_runs):
+    s, g = drop_runs["serial"], drop_runs["gpu"]
+    # same inputs, same hashes, whichever executor ran them
+    assert set(s["runs"]) == set(g["runs"]) and len(s["runs"]) == len(POINTS)
+    assert all(r.status == "done" for r in g["runs"].values())
+    for a, b in zip(s["responses"], g["responses"], strict=True):
+        # one contact: the batch follows the CPU engine to rounding
+        assert b["restitution_measured"] == pytest.approx(a["restitution_measured"],
+                                                          rel=1e-9, abs=0)
+        assert b["rebound_height_mm"] == pytest.approx(a["rebound_height_mm"], rel=1e-9)
+    # and the drops measured their own restitution (the pair value reached each replica)
+    e = [r["restitution_measured"] for r in g["responses"]]
+    assert e[0] < e[1] < e[2] and e[2] - e[0] > 0.15
+    # the whole stage was in flight at once: every replica in one launch
+    gw = g["executor"].gateway
+    assert gw.max_width == len(POINTS) and gw.launches > 10
+    assert g["executor"].counts()["replica_steps"] > 0
+
+
+def test_a_run_finished_by_one_executor_is_reused_by_the_other(drop_runs):
+    for name in ("serial", "gpu"):
+        c = drop_runs[name]["again"]
+        assert (c.computed, c.reused, c.failed) == (0, len(POINTS), 0), name
+
+
+def test_an_exception_fails_only_its_own_task_and_stop_takes_a_run_out():
+    """Three tasks share a batch: one raises in its own thread (the others' futures are
+    untouched), one is stopped while it runs (it fails at its next chunk and the batch
+    goes on without it), and a drop finishes as on the CPU engine."""
+    ex = BatchExecutor("cpu", width=3)
+    ref = drop_bench(pairs={"wheat-steel.restitution": 0.45})
+    started = threading.Event()
+    try:
+        long = ex.submit(_long_rest, started)
+        boom = ex.submit(_boom)
+        ok = ex.submit(drop_bench, pairs={"wheat-steel.restitution": 0.45})
+        assert started.wait(120)
+        assert ex.stop(long).startswith("taken out of the batch")
+        with pytest.raises(ValueError, match="no pile"):
+            boom.result(60)
+        from demcal.dem.batch import BatchCancelled
+
+        with pytest.raises(BatchCancelled, match="stopped by the campaign"):
+            long.result(120)
+        assert ok.result(300)["restitution_measured"] == pytest.approx(
+            ref["restitution_measured"], rel=1e-9)
+        assert ex.stop(ok) == "already finished"
+    finally:
+        ex.shutdown()
+
+
+def _long_rest(started):
+    """A sphere resting on the plate for 100 simulated seconds (far longer than the
+    test): only a stop ends it."""
+    from demcal.dem import Simulation, walls
+    from demcal.virtual.bench import _setup
+
+    b, tid, *_ = _setup("sphere", "steel", None, None, None, None,
+                        ((-0.1, -0.1, -0.05), (0.1, 0.1, 0.1)))
+    b.add_wall(walls.RectPlate((0, 0, 0), (0, 0, 1), (1, 0, 0), (0.1, 0.1)), material="steel")
+    b.add_body(tid, (0.0, 0.0, 0.01))
+    sim = Simulation(b.finalize(), threads=1)
+    while sim.t < 100.0:
+        sim.run(sim.t + 1e-3)
+        started.set()
+    return sim.t
+
+
+def _boom():
+    raise ValueError("no pile")
+
+
+def _count(state, lock):
+    with lock:
+        state["now"] += 1
+        state["max"] = max(state["max"], state["now"])
+    time.sleep(0.05)
+    with lock:
+        state["now"] -= 1
+    return threading.current_thread().name
+
+
+def test_width_caps_the_tasks_in_flight_and_queued_ones_can_be_dropped():
+    ex = BatchExecutor("cpu", width=2)
+    state, lock = {"now": 0, "max": 0}, threading.Lock()
+    gate = threading.Event()
+    try:
+        fs = [ex.submit(_count, state, lock) for _ in range(7)]
+        blocker = [ex.submit(gate.wait, 30) for _ in range(2)]
+        queued = ex.submit(_count, state, lock)
+        assert ex.stop(queued) == "never started" and queued.cancelled()
+        names = [f.result(30) for f in fs]
+        gate.set()
+        assert all(f.result(30) for f in blocker)
+    finally:
+        ex.shutdown()
+    assert state["max"] == 2 and len(set(names)) == 7  # each task its own thread
+    assert ex.workers == 2 and describe(ex) == {"name": "gpu", "workers": 2, "backend": "cpu"}
+    with pytest.raises(RuntimeError, match="after shutdown"):
+        ex.submit(_count, state, lock)
+
+
+def test_a_campaign_on_the_gpu_executor_records_it_and_matches_the_serial_one(tmp_path):
+    """The stand-in campaign (no simulation: the executor's queue, threads and futures
+    under a whole route) on both executors: the same runs, the same table, and the
+    result says which executor ran it."""
+    import json
+
+    from demcal.campaign.workflow import Campaign, result_json
+
+    register_standin()
+    s = load_study()
+    s = replace(s, virtual_test=replace(s.virtual_test, name="standin"))
+    out = {}
+    for name, ex in (("serial", SerialExecutor()), ("gpu", BatchExecutor("cpu", 8))):
+        store = Store(tmp_path / f"{name}.sqlite")
+        try:
+            r = Campaign(s, store, ex, preset="quick", out_dir=tmp_path / name).run()
+        finally:
+            ex.shutdown()
+        runs = {x.input_hash: {k: v for k, v in x.responses.items() if k != "files"}
+                for x in store.all_runs()}
+        out[name] = json.loads(result_json(r)), runs
+    (a, ra), (b, rb) = out["serial"], out["gpu"]
+    assert ra == rb and a["calibrated"] == b["calibrated"]
+    assert b["executor"] == {"name": "gpu", "workers": 8, "backend": "cpu"}
+    assert a["executor"] == {"name": "serial", "workers": 1}
+
+
+# ----------------------------------------------------------------------------- options
+def test_bad_executor_choices_are_named_before_any_run(monkeypatch):
+    from numba import cuda
+
+    monkeypatch.setattr(cuda, "is_available", lambda: False)
+    cases = [
+        (dict(executor="tpu"), "--executor"),
+        (dict(executor="gpu"), "--gpu-backend"),  # cuda, the default, without a GPU
+        (dict(executor="gpu", gpu_backend="opencl"), "--gpu-backend"),
+        (dict(executor="gpu", gpu_backend="cpu", workers=0), "--workers"),
+        (dict(executor="gpu", gpu_backend="cpu", scheduler="local"), "--scheduler"),
+        (dict(executor="local", gpu_backend="cpu"), "--gpu-backend"),
+        (dict(gpu_backend="cpu"), "--gpu-backend"),
+    ]
+    for kw, field in cases:
+        with pytest.raises(InputError) as e:
+            check_executor(**kw)
+        assert e.value.field == field, (kw, str(e.value))
+    with pytest.raises(InputError, match="is_available"):
+        make_executor(executor="gpu")
+    with pytest.raises(InputError) as e:
+        BatchExecutor("cpu", width=0)
+    assert e.value.field == "--workers"
+    ex = make_executor(3, executor="gpu", gpu_backend="cpu")
+    assert isinstance(ex, BatchExecutor) and ex.workers == 3 and ex.backend == "cpu"
+    assert make_executor(executor="gpu", gpu_backend="cpu").workers == 64
+    assert make_executor(executor="serial").name == "serial"
+
+
+@pytest.mark.parametrize("run, field", [
+    ({"executor": "tpu"}, "run.executor"),
+    ({"gpu_backend": "metal"}, "run.gpu_backend"),
+    ({"executor": "local", "gpu_backend": "cpu"}, "run.gpu_backend"),
+    ({"executors": "gpu"}, "run.executors"),
+])
+def test_bad_run_settings_are_named(run, field):
+    with pytest.raises(InputError) as e:
+        RunSettings.from_dict(run)
+    assert e.value.field == field, str(e.value)
+
+
+def test_run_settings_choose_the_executor_and_enter_no_hash(tmp_path):
+    from demcal.campaign.schema.run import executor_choice
+
+    r = RunSettings.from_dict({"executor": "gpu", "gpu_backend": "cpu", "timeout_s": 60})
+    assert r.to_dict() == {"timeout_s": 60.0, "executor": "gpu", "gpu_backend": "cpu"}
+    assert RunSettings.from_dict(r.to_dict()) == r
+    assert executor_choice(r) == ("gpu", "cpu", "run.executor", "run.gpu_backend")
+    # the command line wins, and says so in the errors it names
+    assert executor_choice(r, "local") == ("local", None, "--executor", "--gpu-backend")
+    assert executor_choice(RunSettings(), "gpu") == ("gpu", None, "--executor",
+                                                     "--gpu-backend")
+    assert executor_choice(r, None, "cuda") == ("gpu", "cuda", "run.executor",
+                                                "--gpu-backend")
+    assert executor_choice(None) == (None, None, "run.executor", "run.gpu_backend")
+    # a study with [run] executor = "gpu" asks for the same runs (hashes) as without
+    s = load_study()
+    spec = [Runner(st, VirtualTest("x", drop_bench, "1"), Store(tmp_path / f"{k}.sqlite"),
+                   SerialExecutor(), tmp_path / str(k)).spec(
+        "screening", "p", 0, 1, "steel", {"wheat-steel.restitution": 0.4})
+        for k, st in enumerate((s, s.with_changes(run=r)))]
+    assert spec[0].hash == spec[1].hash and spec[0].inputs == spec[1].inputs
+
+
+def test_calibrate_refuses_the_gpu_executor_without_a_gpu_before_any_run(tmp_path,
+                                                                        monkeypatch, capsys):
+    from numba import cuda
+
+    from demcal.cli.main import main
+
+    monkeypatch.setattr(cuda, "is_available", lambda: False)
+    study = standin_toml(tmp_path)
+    out = tmp_path / "o"
+    assert main(["calibrate", str(study), "--executor", "gpu", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--gpu-backend" in err and "is_available" in err
+    assert not out.exists()  # nothing ran, no store
+    # the study file's [run] executor: named as the study file's field
+    gpu_study = standin_toml(tmp_path, edit=lambda t: t + '\n[run]\nexecutor = "gpu"\n')
+    assert main(["calibrate", str(gpu_study), "--out", str(out)]) == 2
+    assert "run.gpu_backend" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(SystemExit):  # argparse names the option and its choices
+        main(["calibrate", str(study), "--executor", "tpu"])
+    assert "--executor" in capsys.readouterr().err
+
+
+def test_calibrate_on_the_gpu_executor_cpu_backend_records_it(tmp_path, capsys):
+    import json
+
+    from demcal.cli.main import main
+
+    register_standin()
+    study = standin_toml(tmp_path)
+    out = tmp_path / "o"
+    assert main(["calibrate", str(study), "--preset", "quick", "--executor", "gpu",
+                 "--gpu-backend", "cpu", "--workers", "6", "--out", str(out), "--json",
+                 "--quiet"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["executor"] == {"name": "gpu", "workers": 6, "backend": "cpu"}
+    res = json.loads((out / "result.json").read_text())
+    assert res["executor"] == j["executor"]
+    assert "gpu (cpu backend) x 6" in (out / "report.md").read_text()
+    # the store's invocation carries it too
+    import sqlite3
+
+    con = sqlite3.connect(out / "campaign.sqlite")
+    summ = json.loads(con.execute("SELECT summary FROM invocations").fetchone()[0])
+    con.close()
+    assert summ["executor"]["backend"] == "cpu"
