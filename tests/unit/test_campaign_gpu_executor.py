@@ -325,3 +325,38 @@ def test_calibrate_on_the_gpu_executor_cpu_backend_records_it(tmp_path, capsys):
     summ = json.loads(con.execute("SELECT summary FROM invocations").fetchone()[0])
     con.close()
     assert summ["executor"]["backend"] == "cpu"
+
+
+def test_level_uq_takes_the_executor_options_and_checks_them_first(tmp_path, monkeypatch,
+                                                                   capsys):
+    from numba import cuda
+
+    from demcal.cli.main import main
+
+    monkeypatch.setattr(cuda, "is_available", lambda: False)
+    out = tmp_path / "uq"
+    base = ["virtual", "level-uq", "--pb", str(tmp_path / "pb"), "--out", str(out)]
+    assert main([*base, "--executor", "gpu"]) == 2
+    assert "--gpu-backend" in capsys.readouterr().err and not out.exists()
+    assert main([*base, "--executor", "gpu", "--gpu-backend", "cpu", "--dask", "local"]) == 2
+    assert "--dask" in capsys.readouterr().err and not out.exists()
+    assert main([*base, "--gpu-backend", "cpu"]) == 2
+    assert "--gpu-backend" in capsys.readouterr().err and not out.exists()
+    # and it runs on it: the fake leveling test in the executor's threads
+    import json
+
+    import numpy as np
+    from test_campaign_level_uq import _campaign, fake_level
+
+    from demcal.campaign import tasks
+
+    monkeypatch.setitem(tasks.REGISTRY, "level", VirtualTest("level", fake_level, "fake-1"))
+    b, pb, *_ = _campaign(tmp_path, np.random.default_rng(4))
+    args = ["virtual", "level-uq", "--campaign", str(b), "--pb", str(pb), "--out", str(out),
+            "--samples", "5", "--quiet", "--executor", "gpu", "--gpu-backend", "cpu"]
+    assert main(args) == 0
+    rec = json.loads((out / "level_uq.json").read_text())
+    assert rec["executor"] == {"name": "gpu", "workers": 64, "backend": "cpu"}
+    assert rec["runs"]["computed"] == 6
+    assert main([*args[:-4], "--workers", "0"]) == 0  # serial: every run reused
+    assert json.loads((out / "level_uq.json").read_text())["runs"]["reused"] == 6
