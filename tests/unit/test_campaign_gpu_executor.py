@@ -360,3 +360,23 @@ def test_level_uq_takes_the_executor_options_and_checks_them_first(tmp_path, mon
     assert rec["runs"]["computed"] == 6
     assert main([*args[:-4], "--workers", "0"]) == 0  # serial: every run reused
     assert json.loads((out / "level_uq.json").read_text())["runs"]["reused"] == 6
+
+
+@pytest.mark.parametrize("method, width", [("pb", 8), ("bayes", 1)])
+def test_the_gpu_executor_asks_for_the_pinned_runs(method, width, tmp_path, monkeypatch):
+    """The golden study's routes (``test_campaign_golden.py``) on the gpu executor: the
+    same runs under the same hashes as pinned, the same decisions. (The Bayesian route's
+    batch is ``[bayes] batch``, 0 there: as many points as workers, so it is pinned at
+    one, as the serial executor it was written with.)"""
+    import json
+
+    from test_campaign_golden import GOLDEN, campaign_record
+
+    from demcal.campaign import executors
+
+    made = []
+    monkeypatch.setattr(executors, "SerialExecutor",
+                        lambda: made.append(BatchExecutor("cpu", width)) or made[-1])
+    got, want = campaign_record(method, tmp_path), json.loads(GOLDEN.read_text())[method]
+    assert len(made) == 1 and made[0]._n == len(want["runs"])  # every run in its thread
+    assert got["runs"] == want["runs"] and got["decisions"] == want["decisions"]
