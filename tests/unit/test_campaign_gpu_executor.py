@@ -10,6 +10,7 @@ relative for one contact) and the measured rebound must agree as tightly.
 
 from __future__ import annotations
 
+import importlib.util
 import threading
 import time
 from dataclasses import replace
@@ -380,3 +381,30 @@ def test_the_gpu_executor_asks_for_the_pinned_runs(method, width, tmp_path, monk
     got, want = campaign_record(method, tmp_path), json.loads(GOLDEN.read_text())[method]
     assert len(made) == 1 and made[0]._n == len(want["runs"])  # every run in its thread
     assert got["runs"] == want["runs"] and got["decisions"] == want["decisions"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba_cuda") is None,
+                    reason="numba-cuda is not installed")
+def test_the_cuda_backend_under_the_simulator_runs_a_stage_as_one_launch():
+    """``make_executor(executor="gpu")``, its default backend cuda: the CUDA kernel under
+    numba-cuda's simulator (in a process of its own: the switch must precede the first
+    import of numba.cuda) runs a stage of two impacts in one launch; the runs' hashes are
+    those of the serial executor, their velocities those of the CPU engine to rounding,
+    and the CPU engine then reuses both."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+    p = subprocess.run([sys.executable, str(Path(__file__).parent / "_gpu_executor_sim_case.py")],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert r["executor"] == {"name": "gpu", "workers": 2, "backend": "cuda"}
+    assert r["hashes_equal"] and r["gpu_counts"]["computed"] == 2
+    assert r["gateway"]["max_width"] == 2 and r["gateway"]["launches"] >= 1
+    assert r["steps"] == [120, 120] and r["rel"] < 1e-12
+    assert abs(r["speeds"][0] - r["speeds"][1]) > 1e-3  # each run had its own pairs
+    assert r["again"]["computed"] == 0 and r["again"]["reused"] == 2
