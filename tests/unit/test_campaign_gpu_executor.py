@@ -139,21 +139,62 @@ def test_an_exception_fails_only_its_own_task_and_stop_takes_a_run_out():
         ex.shutdown()
 
 
-def _long_rest(started):
+def _long_rest(started=None):
     """A sphere resting on the plate for 100 simulated seconds (far longer than the
     test): only a stop ends it."""
     from demcal.dem import Simulation, walls
     from demcal.virtual.bench import _setup
 
+    # the drop's domain: the rest shares the drops' launches (pack.batch_key)
     b, tid, *_ = _setup("sphere", "steel", None, None, None, None,
-                        ((-0.1, -0.1, -0.05), (0.1, 0.1, 0.1)))
+                        ((-0.2, -0.2, -0.05), (0.2, 0.2, HEIGHT_MM * 1e-3 + 0.05)))
     b.add_wall(walls.RectPlate((0, 0, 0), (0, 0, 1), (1, 0, 0), (0.1, 0.1)), material="steel")
     b.add_body(tid, (0.0, 0.0, 0.01))
     sim = Simulation(b.finalize(), threads=1)
     while sim.t < 100.0:
         sim.run(sim.t + 1e-3)
-        started.set()
+        if started is not None:
+            started.set()
     return sim.t
+
+
+#: the seed of the run that never ends (a pile that never settles)
+HANG_SEED = 13
+
+
+def drop_or_hang(seed=0, **kw):
+    """The drop of :func:`drop_bench`, but the run of seed :data:`HANG_SEED` never ends."""
+    if seed == HANG_SEED:
+        _long_rest()
+    return drop_bench(seed=seed, **kw)
+
+
+def test_a_run_past_its_timeout_is_taken_out_of_the_batch_and_the_others_finish(tmp_path):
+    """``[run] timeout_s``: the runner stops the run that never ends (the gpu executor
+    takes it out of the batch; it fails at its next chunk) and records it failed with
+    the reason; the drops of its batch finish with the CPU engine's values."""
+    ex = BatchExecutor("cpu", width=3)
+    store = Store(tmp_path / "s.sqlite")
+    run = _drop_runner(store, ex, tmp_path)
+    run.test = VirtualTest("drop-bench", drop_or_hang, "drop-bench 1")
+    run.study = run.study.with_changes(run=RunSettings(timeout_s=6.0))
+    specs = _specs(run)[:2] + [run.spec("screening", "hang", 0, HANG_SEED, "steel",
+                                        {"wheat-steel.restitution": 0.45})]
+    got = run.run_batch("screening", specs)
+    # the stopped run's thread ends at its next chunk: shutdown (waiting for every task)
+    # returns at once rather than after 100 simulated seconds
+    closer = threading.Thread(target=ex.shutdown)
+    closer.start()
+    closer.join(30)
+    assert not closer.is_alive()
+    assert got[2] == {} and run.counts().failed == 1 and run.counts().computed == 2
+    rec = store.get(specs[2].hash)
+    assert rec.status == "failed" and "timed out after 6 s" in rec.error
+    assert "taken out of the batch" in rec.error
+    ref = drop_bench(pairs={"wheat-steel.restitution": POINTS[0]}, seed=1000)
+    assert got[0]["restitution_measured"] == pytest.approx(ref["restitution_measured"],
+                                                           rel=1e-9)
+    assert ex.counts()["max_width"] == 3  # the three were one batch until the stop
 
 
 def _boom():
