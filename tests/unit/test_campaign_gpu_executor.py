@@ -449,3 +449,46 @@ def test_the_cuda_backend_under_the_simulator_runs_a_stage_as_one_launch():
     assert r["steps"] == [120, 120] and r["rel"] < 1e-12
     assert abs(r["speeds"][0] - r["speeds"][1]) > 1e-3  # each run had its own pairs
     assert r["again"]["computed"] == 0 and r["again"]["reused"] == 2
+
+
+def test_pyplot_figures_are_opened_and_closed_one_thread_at_a_time():
+    """The gpu executor's runs draw their pictures in threads that finish together, and
+    pyplot's figure registry is global (two threads opening figures at once can get the
+    same one: :func:`guard_pyplot`). With the executor's guard, a thread's
+    ``plt.figure`` / ``plt.subplots`` / ``plt.close`` waits while another holds the
+    registry, and each figure is its own."""
+    import matplotlib.pyplot as plt
+
+    from demcal.campaign import executors
+
+    BatchExecutor("cpu", 1)  # installs the guard, once
+    executors.guard_pyplot()
+    assert not hasattr(plt.figure.__wrapped__, "__wrapped__")
+    done = {}
+
+    def draw(name):
+        if name == "close":
+            plt.close(done.pop("fig"))
+        else:
+            done["fig"] = plt.figure(figsize=(1, 1)) if name == "figure" else \
+                plt.subplots(figsize=(1, 1))[0]
+        done[name] = True
+
+    for name in ("figure", "close", "subplots", "close"):
+        with executors._PYPLOT_LOCK:  # another thread is in the registry
+            t = threading.Thread(target=draw, args=(name,))
+            t.start()
+            t.join(0.3)
+            assert t.is_alive() and name not in done, name  # it waits
+        t.join(10)
+        assert done.pop(name), name
+    figs = []
+    ts = [threading.Thread(target=lambda: figs.append(plt.figure(figsize=(1, 1))))
+          for _ in range(8)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert len({id(f) for f in figs}) == 8 and len({f.number for f in figs}) == 8
+    for f in figs:
+        plt.close(f)

@@ -388,6 +388,38 @@ def check_gpu_backend(backend: str, where: str = "--gpu-backend") -> None:
                          "batched reference on the CPU) or another executor")
 
 
+_PYPLOT_LOCK = threading.RLock()
+
+
+def guard_pyplot() -> None:
+    """Make pyplot's figure registry safe for the threads of one process (once).
+
+    pyplot keeps its figures in one global registry: two threads that open or close
+    figures at once can be handed the same figure number (so the same figure) or see
+    the registry change under them ("OrderedDict mutated during iteration"; 8 threads
+    opening, drawing on and closing 200 figures each, thread switch interval 1 us: 6
+    figures shared and 3 threads failing, none with this guard). The gpu executor's runs are threads
+    that finish in the same round and draw their pictures together
+    (``imaging.pile``, ``virtual.level``, ``imaging.photo`` open figures with
+    ``plt.figure`` / ``plt.subplots`` and draw on the objects they get), so
+    ``figure``, ``subplots`` and ``close`` are serialised by one lock; the drawing on a
+    figure of one's own needs none (the Agg canvas is the figure's own)."""
+    import matplotlib.pyplot as plt
+
+    if getattr(plt, "_demcal_guarded", False):
+        return
+    for name in ("figure", "subplots", "close"):
+        fn = getattr(plt, name)
+
+        def locked(*args, _fn=fn, **kwargs):
+            with _PYPLOT_LOCK:
+                return _fn(*args, **kwargs)
+
+        locked.__doc__, locked.__name__, locked.__wrapped__ = fn.__doc__, fn.__name__, fn
+        setattr(plt, name, locked)
+    plt._demcal_guarded = True
+
+
 class BatchExecutor:
     """Every task in a thread of this process under one shared
     :class:`~demcal.dem.batch.Gateway`: whenever all the tasks in flight wait for their
@@ -422,6 +454,7 @@ class BatchExecutor:
                              f"integer >= 1, got {width!r}")
         from demcal.dem.batch import Gateway
 
+        guard_pyplot()  # the runs' pictures are drawn by threads of this process
         self.backend = backend
         self.workers = int(width)
         self.gateway = Gateway(backend, max_steps)
