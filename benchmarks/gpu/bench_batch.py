@@ -1,34 +1,49 @@
 """Throughput of the batched backend on the quick preset's funnel pile (issue 20).
 
-    python benchmarks/gpu/bench_batch.py --backend cpu|cuda --replicas 1 16 64
-        [--grains 900] [--t-end 1.5] [--settle energy] [--cpu-seeds 1] [--cpu-workers 1]
-        [--seed0 0] [--max-steps 5000] [--out figures.json]
+    python benchmarks/gpu/bench_batch.py --backend cpu|cuda [--replicas 1 16 64]
+        [--grains 900] [--t-end 1.5] [--settle energy] [--cpu-seeds 1] [--seed0 0]
+        [--equivalence] [--pile-replicas 16 --pile-cpu-seeds 8 --cpu-workers 8]
+        [--budget-s 240] [--max-steps 5000] [--out figures.json]
 
 The test is :func:`demcal.virtual.repose.run_repose` with the quick preset's settings
 (``demcal.campaign.presets``: 900 grains, shear modulus 2e6 Pa, ``settle="energy"``,
 ``t_end`` 1.5 s, the shipped study's apparatus, steel plate), unchanged; ``--grains``,
-``--t-end`` and ``--settle`` shorten it to fit a time box. Each batched size R runs R
-replicas (seeds ``seed0 .. seed0 + R - 1``) through
-:func:`demcal.dem.batch.run_batched` on ``--backend``, all with one time step: the
-smallest of the seeds' default steps (20 % of each model's Rayleigh step; replicas of
-one launch must share it, ``pack.batch_key``). The CPU engine runs ``--cpu-seeds``
-replicas (seeds ``seed0 ..``) on one Numba thread each, with the same time step, in the
-same process (or ``--cpu-workers`` processes at once, each on one thread).
+``--t-end`` and ``--settle`` shorten the throughput runs to fit a time box. Every run
+uses one time step: the smallest of the seeds' default steps (20 % of each model's
+Rayleigh step; the seeds draw different grains, hence different steps, and replicas of
+one launch must share theirs, ``pack.batch_key``).
 
-Sphere-steps are counted alike for both: every chunk of n steps that a Simulation runs
-adds n x its spheres at the chunk's start (the batch's :class:`Gateway` counters; for
-the CPU engine a counting gateway that runs each chunk on the CPU engine itself).
-Compilation is excluded: a warm-up (2 replicas of 20 grains, 0.06 s) runs first on
-each engine and is reported as ``compile_s``. ``launch_s`` is the time spent in the
-batch launches (pack and unpack excluded; for ``cuda`` the transfers included), the
-rest of ``wall_s`` is the tasks' Python work and the packing; ``chunk_s`` the CPU
-engine's time in its compiled chunks.
+In order, in one process:
 
-Prints a table (replicas, spheres at the end per replica, steps per replica, wall s,
-sphere-steps/s, ratio to the 1-thread CPU engine) and the pile angles of both engines
-(mean and SD over replicas; NaN where the run was too short to form a pile).
-``--out``: the figures as JSON, rewritten after every run (a run stopped by a time
-limit keeps what was measured).
+1. warm-up (compile excluded from every timing below, reported as ``*_compile_s``):
+   one CPU-engine run and 2 batched replicas of 20 grains for 0.06 s;
+2. ``--equivalence``: the shared test vectors of ``equivalence.py`` on the same gateway
+   (so the CUDA kernel is compiled once);
+3. ``--cpu-seeds`` runs of the throughput settings on the CPU engine, one Numba thread,
+   one at a time (seeds ``seed0 ..``): the baseline of every ratio;
+4. for each ``--replicas`` R: R replicas (seeds ``seed0 .. seed0 + R - 1``) through
+   :func:`demcal.dem.batch.run_batched` on ``--backend``;
+5. ``--pile-replicas``: full piles (the quick preset unshortened, or ``--pile-grains``,
+   ``--pile-t-end``) batched, against ``--pile-cpu-seeds`` CPU-engine piles run in
+   ``--cpu-workers`` processes (one thread each) alongside steps 4 and 5: their angles
+   side by side (mean and SD over the replicas); the piles' ratios are to those CPU
+   piles (which ran several at once, so their rate is a loaded core's).
+
+Sphere-steps are counted alike for both engines: every chunk of n steps a Simulation
+runs adds n x its spheres at the chunk's start (the batch's :class:`Gateway` counters;
+for the CPU engine a counting gateway that runs each chunk on the CPU engine itself).
+``launch_s`` is the time in the batch launches (for ``cuda`` the transfers included;
+pack and unpack not), ``chunk_s`` the CPU engine's time in its compiled chunks; the
+rest of ``wall_s`` is the tasks' Python work (insertion, measurement) and the packing.
+
+``--budget-s``: a throughput size is skipped when the previous (smaller) one took
+longer than the time left, the piles when their predicted time (the CPU piles'
+sphere-steps at the fastest batched rate measured) exceeds it; what was skipped is
+printed and saved. Prints a table (replicas, spheres at the end and steps per replica,
+wall s, sphere-steps/s, ratio to the 1-thread CPU engine, the same over the kernel time
+only, angles; NaN angles where a run was too short to form a pile). ``--out``: the
+figures as JSON, rewritten after every run (a run stopped by a time limit keeps what
+was measured). Exit code 1 when a run raised or a test vector failed.
 """
 
 from __future__ import annotations
@@ -163,40 +178,118 @@ def stats(xs):
     return statistics.fmean(v), (statistics.stdev(v) if len(v) > 1 else float("nan")), len(v)
 
 
+def _row(label, n, spheres, steps, wall, kern_s, rate, ratio, kern, kratio, angles):
+    m, sd, na = angles
+    return (f"{label:<14}{n:>9}{spheres:>9.0f}{steps:>9.0f}{wall:>9.1f}{kern_s:>9.1f}"
+            f"{rate:>13.3g}{ratio:>9.2f}{kern:>10.3g}{kratio:>7.2f}  {m:.2f} +- {sd:.2f} ({na})")
+
+
+def _cpu_summary(runs):
+    rates = [r["sphere_steps"] / r["wall_s"] for r in runs]
+    m, sd, n = stats([r["angle_deg"] for r in runs])
+    return {"runs": runs, "sphere_steps_per_s": statistics.median(rates),
+            "kernel_sphere_steps_per_s": (sum(r["sphere_steps"] for r in runs)
+                                          / sum(r["chunk_s"] for r in runs)),
+            "angle_mean_deg": m, "angle_sd_deg": sd, "angle_n": n}
+
+
+def _cpu_line(label, c):
+    r0 = c["runs"]
+    return _row(label, len(r0), statistics.fmean(r["spheres"] for r in r0),
+                statistics.fmean(r["steps"] for r in r0),
+                statistics.fmean(r["wall_s"] for r in r0),
+                statistics.fmean(r["chunk_s"] for r in r0), c["sphere_steps_per_s"], 1.0,
+                c["kernel_sphere_steps_per_s"], 1.0,
+                (c["angle_mean_deg"], c["angle_sd_deg"], c["angle_n"]))
+
+
+def _batched_line(label, res):
+    sph = statistics.fmean(res["spheres"]) if res["spheres"] else float("nan")
+    return _row(label, res["replicas"], sph, res["replica_steps"] / res["replicas"],
+                res["wall_s"], res["launch_s"], res["sphere_steps_per_s"],
+                res["ratio_to_cpu_1_thread"], res["kernel_sphere_steps_per_s"],
+                res["kernel_ratio_to_cpu_1_thread"],
+                (res["angle_mean_deg"], res["angle_sd_deg"], res["angle_n"]))
+
+
+def _finish(res, cpu):
+    """Rates and ratios of a batched run against the CPU engine's summary ``cpu``."""
+    nan = float("nan")
+    res["sphere_steps_per_s"] = res["sphere_steps"] / res["wall_s"]
+    res["kernel_sphere_steps_per_s"] = (res["sphere_steps"] / res["launch_s"]
+                                        if res["launch_s"] > 0 else nan)
+    res["ratio_to_cpu_1_thread"] = res["sphere_steps_per_s"] / (
+        cpu["sphere_steps_per_s"] if cpu else nan)
+    res["kernel_ratio_to_cpu_1_thread"] = res["kernel_sphere_steps_per_s"] / (
+        cpu["kernel_sphere_steps_per_s"] if cpu else nan)
+    m, sd, n = stats(res["angles_deg"])
+    res.update(angle_mean_deg=m, angle_sd_deg=sd, angle_n=n)
+    return res
+
+
+HEADER = (f"{'engine':<14}{'replicas':>9}{'spheres':>9}{'steps':>9}{'wall s':>9}"
+          f"{'kernel s':>9}{'sph-steps/s':>13}{'x CPU 1t':>9}{'kernel/s':>10}{'x':>7}"
+          "  angle deg (mean +- SD, n)")
+LEGEND = ("spheres: per replica at the end; steps: per replica; sph-steps/s: sphere-steps "
+          "over the whole wall time (the tasks' Python work, packing, transfers included); "
+          "kernel s, kernel/s: the time in the CPU engine's chunks or in the batch launches "
+          "(transfers included) and the rate over it; x: ratio to the 1-thread CPU engine's")
+
+
 def main(argv=None) -> int:
+    t_start = time.perf_counter()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--backend", default="cpu", choices=("cpu", "cuda"))
-    ap.add_argument("--replicas", type=int, nargs="+", default=[1, 16, 64])
+    ap.add_argument("--replicas", type=int, nargs="*", default=[1, 16, 64],
+                    help="batched sizes of the throughput runs")
     ap.add_argument("--grains", type=int, default=None, help="grains per pile (quick: 900)")
     ap.add_argument("--t-end", type=float, default=None, help="simulated time cap [s] (1.5)")
     ap.add_argument("--settle", default=None, choices=("time", "energy"),
                     help="quick: energy (stop once settled, at most t-end)")
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--cpu-seeds", type=int, default=1,
-                    help="CPU-engine replicas (0: none; the ratio is then not printed)")
+                    help="CPU-engine runs of the throughput settings, one thread, one at a "
+                         "time (0: none, no ratios)")
+    ap.add_argument("--pile-replicas", type=int, default=0,
+                    help="then the full quick pile (its angles): this many batched replicas")
+    ap.add_argument("--pile-cpu-seeds", type=int, default=0,
+                    help="... and this many CPU-engine piles, run alongside in processes")
+    ap.add_argument("--pile-grains", type=int, default=None, help="pile grains (quick: 900)")
+    ap.add_argument("--pile-t-end", type=float, default=None, help="pile time cap (quick 1.5)")
     ap.add_argument("--cpu-workers", type=int, default=1,
-                    help="processes for the CPU-engine replicas (one thread each)")
+                    help="processes for the CPU-engine piles (one thread each)")
+    ap.add_argument("--equivalence", action="store_true",
+                    help="run the shared test vectors (equivalence.py) first, on the same "
+                         "gateway (one kernel compile for both)")
+    ap.add_argument("--budget-s", type=float, default=None,
+                    help="skip a run that cannot end within this many seconds of the start")
     ap.add_argument("--max-steps", type=int, default=5000, help="longest batch launch")
     ap.add_argument("--out", help="write the figures here (JSON)")
     a = ap.parse_args(argv)
-    if any(r < 1 for r in a.replicas):
-        ap.error("--replicas: each size must be >= 1")
-    if a.cpu_seeds < 0 or a.cpu_workers < 1:
-        ap.error("--cpu-seeds must be >= 0 and --cpu-workers >= 1")
+    if any(r < 1 for r in a.replicas) or a.pile_replicas < 0:
+        ap.error("--replicas, --pile-replicas: sizes must be >= 1")
+    if a.cpu_seeds < 0 or a.pile_cpu_seeds < 0 or a.cpu_workers < 1:
+        ap.error("--cpu-seeds, --pile-cpu-seeds must be >= 0 and --cpu-workers >= 1")
 
-    kw = quick_settings()
-    if a.grains is not None:
-        kw["n_grains"] = a.grains
-    if a.t_end is not None:
-        kw["t_end"] = a.t_end
-    if a.settle is not None:
-        kw["settle"] = a.settle
-    seeds_all = range(a.seed0, a.seed0 + max(max(a.replicas), a.cpu_seeds))
-    kw["dt"] = common_dt(kw, seeds_all)
-    fig = {"backend": a.backend, "settings": {k: v for k, v in kw.items()},
+    def left():
+        return (math.inf if a.budget_s is None
+                else a.budget_s - (time.perf_counter() - t_start))
+
+    quick = quick_settings()
+    kw = dict(quick)
+    for k, v in (("n_grains", a.grains), ("t_end", a.t_end), ("settle", a.settle)):
+        if v is not None:
+            kw[k] = v
+    pile = dict(quick)
+    for k, v in (("n_grains", a.pile_grains), ("t_end", a.pile_t_end)):
+        if v is not None:
+            pile[k] = v
+    n_seeds = max([*a.replicas, a.cpu_seeds, a.pile_replicas, a.pile_cpu_seeds, 2])
+    kw["dt"] = pile["dt"] = common_dt(kw, range(a.seed0, a.seed0 + n_seeds))
+    fig = {"backend": a.backend, "settings": kw, "pile_settings": pile,
            "numba_num_threads": os.environ.get("NUMBA_NUM_THREADS"), "cpu": None,
-           "batched": []}
+           "batched": [], "skipped": []}
 
     def save():
         if a.out:
@@ -204,86 +297,115 @@ def main(argv=None) -> int:
             with open(a.out, "w") as f:
                 json.dump(fig, f, indent=2, default=float)
 
-    tiny = dict(kw, n_grains=20, t_end=0.06, settle="time")
-    cpu_rate = float("nan")
-    if a.cpu_seeds:
-        t0 = time.perf_counter()
-        run_cpu_one(tiny, a.seed0)
-        fig["cpu_compile_s"] = time.perf_counter() - t0
-        seeds = list(range(a.seed0, a.seed0 + a.cpu_seeds))
-        if a.cpu_workers > 1:
-            from concurrent.futures import ProcessPoolExecutor
-
-            os.environ["NUMBA_NUM_THREADS"] = "1"
-            with ProcessPoolExecutor(a.cpu_workers) as ex:
-                runs = list(ex.map(run_cpu_one, [kw] * len(seeds), seeds))
-        else:
-            runs = [run_cpu_one(kw, s) for s in seeds]
-        rates = [r["sphere_steps"] / r["wall_s"] for r in runs]
-        cpu_rate = statistics.median(rates)
-        m, sd, n = stats([r["angle_deg"] for r in runs])
-        fig["cpu"] = {"runs": runs, "sphere_steps_per_s": cpu_rate, "angle_mean_deg": m,
-                      "angle_sd_deg": sd, "angle_n": n, "workers": a.cpu_workers}
+    def skip(what, why):
+        fig["skipped"].append(f"{what}: {why}")
+        print(f"  skipped {what}: {why}", flush=True)
         save()
-        steps = statistics.fmean(r["steps"] for r in runs)
-        print(f"CPU engine, 1 thread: {len(runs)} run(s), {steps:.0f} steps, {cpu_rate:.3g} "
-              f"sphere-steps/s (median), compile {fig['cpu_compile_s']:.1f} s", flush=True)
 
+    # compile (or load) both engines first: the timings below exclude it
+    tiny = dict(kw, n_grains=20, t_end=0.06, settle="time")
+    t0 = time.perf_counter()
+    run_cpu_one(tiny, a.seed0)
+    fig["cpu_compile_s"] = time.perf_counter() - t0
     gw = timed_gateway(a.backend, a.max_steps)
     t0 = time.perf_counter()
     warm = run_batched_size(gw, tiny, [a.seed0, a.seed0 + 1])
     fig["batch_compile_s"] = time.perf_counter() - t0
+    print(f"warm-up: CPU engine {fig['cpu_compile_s']:.1f} s, batched {a.backend} "
+          f"{fig['batch_compile_s']:.1f} s (compiles)", flush=True)
     if warm["errors"]:
-        print(f"warm-up failed: {warm['errors'][0]}", file=sys.stderr)
+        print(f"warm-up of the batched {a.backend} backend failed: {warm['errors'][0]}",
+              file=sys.stderr)
         fig["warmup_errors"] = warm["errors"]
         save()
         return 1
-    print(f"batched {a.backend}: warm-up (compile) {fig['batch_compile_s']:.1f} s", flush=True)
+    save()
+
+    failed = False
+    if a.equivalence:
+        import equivalence as eq
+
+        ok, rows = eq.check(a.backend, eq.VECTORS, ["standard"], 3, 1.0, 1e-12, gateway=gw)
+        fig["equivalence"] = {"pass": ok, "tol": 1e-12, "rows": rows}
+        failed |= not ok
+        print(f"equivalence ({a.backend}): {'PASS' if ok else 'FAIL'}", flush=True)
+        save()
+
+    if a.cpu_seeds:
+        runs = [run_cpu_one(kw, s) for s in range(a.seed0, a.seed0 + a.cpu_seeds)]
+        fig["cpu"] = _cpu_summary(runs)
+        save()
+        print(f"CPU engine, 1 thread: {fig['cpu']['sphere_steps_per_s']:.3g} sphere-steps/s "
+              f"(median of {len(runs)})", flush=True)
+
+    pool = futs = None
+    if a.pile_cpu_seeds:
+        # the CPU piles run in processes (spawned: this one may hold a CUDA context)
+        # alongside the batched runs, one thread each
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+        pool = ProcessPoolExecutor(a.cpu_workers, mp_context=multiprocessing.get_context("spawn"))
+        futs = [pool.submit(run_cpu_one, pile, s)
+                for s in range(a.seed0, a.seed0 + a.pile_cpu_seeds)]
+
+    prev = None
     for R in a.replicas:
-        res = run_batched_size(gw, kw, list(range(a.seed0, a.seed0 + R)))
-        res["sphere_steps_per_s"] = res["sphere_steps"] / res["wall_s"]
-        res["ratio_to_cpu_1_thread"] = res["sphere_steps_per_s"] / cpu_rate
+        # a larger batch does not take less time than a smaller one
+        if prev is not None and prev["wall_s"] > left():
+            skip(f"throughput R={R}", f"the R={prev['replicas']} run took "
+                 f"{prev['wall_s']:.0f} s, {max(left(), 0):.0f} s left")
+            continue
+        res = _finish(run_batched_size(gw, kw, list(range(a.seed0, a.seed0 + R))), fig["cpu"])
         fig["batched"].append(res)
+        failed |= bool(res["errors"])
         save()
         print(f"  R={R}: {res['wall_s']:.1f} s wall ({res['launch_s']:.1f} s in "
-              f"{res['launches']} launches), {res['sphere_steps_per_s']:.3g} sphere-steps/s"
+              f"{res['launches']} launches, width {res['max_width']}), "
+              f"{res['sphere_steps_per_s']:.3g} sphere-steps/s"
               + (f", errors: {res['errors'][0]}" if res["errors"] else ""), flush=True)
+        prev = res
 
-    print(f"\nquick-preset funnel pile: {kw['n_grains']} grains, t_end {kw['t_end']} s, "
-          f"settle {kw['settle']}, dt {kw['dt']:.4g} s, backend {a.backend}")
-    print(f"{'engine':<14}{'replicas':>9}{'spheres':>9}{'steps':>9}{'wall s':>9}"
-          f"{'kernel s':>9}{'sph-steps/s':>13}{'x CPU 1t':>9}{'kernel/s':>10}{'x':>7}"
-          f"  angle deg (mean +- SD, n)")
-    cpu_kernel = float("nan")
+    if futs:
+        fig["pile_cpu"] = _cpu_summary([f.result() for f in futs])
+        pool.shutdown()
+        save()
+    if a.pile_replicas:
+        # predicted from the CPU piles' sphere-steps and the fastest batched rate so far
+        rate = max((r["sphere_steps_per_s"] for r in fig["batched"]), default=0.0)
+        per = (statistics.fmean(r["sphere_steps"] for r in fig["pile_cpu"]["runs"])
+               if fig.get("pile_cpu") else math.nan)
+        need = per * a.pile_replicas / rate if rate > 0 else math.nan
+        if a.budget_s is not None and not need < left():
+            skip(f"piles R={a.pile_replicas}", f"predicted {need:.0f} s "
+                 f"({per:.3g} sphere-steps each at {rate:.3g}/s), {max(left(), 0):.0f} s left")
+        else:
+            res = _finish(run_batched_size(gw, pile, list(range(
+                a.seed0, a.seed0 + a.pile_replicas))), fig.get("pile_cpu") or fig["cpu"])
+            fig["pile_batched"] = res
+            failed |= bool(res["errors"])
+            save()
+
+    print(f"\nquick-preset funnel pile, backend {a.backend}, dt {kw['dt']:.4g} s for all")
+    print(f"throughput: {kw['n_grains']} grains, t_end {kw['t_end']} s, settle {kw['settle']}")
+    print(HEADER)
     if fig["cpu"]:
-        c = fig["cpu"]
-        r0 = c["runs"]
-        cpu_kernel = sum(r["sphere_steps"] for r in r0) / sum(r["chunk_s"] for r in r0)
-        c["kernel_sphere_steps_per_s"] = cpu_kernel
-        print(f"{'cpu 1 thread':<14}{len(r0):>9}"
-              f"{statistics.fmean(r['spheres'] for r in r0):>9.0f}"
-              f"{statistics.fmean(r['steps'] for r in r0):>9.0f}"
-              f"{statistics.fmean(r['wall_s'] for r in r0):>9.1f}"
-              f"{statistics.fmean(r['chunk_s'] for r in r0):>9.1f}{cpu_rate:>13.3g}"
-              f"{1.0:>9.2f}{cpu_kernel:>10.3g}{1.0:>7.2f}  {c['angle_mean_deg']:.2f} +- "
-              f"{c['angle_sd_deg']:.2f} ({c['angle_n']})")
+        print(_cpu_line("cpu 1 thread", fig["cpu"]))
     for res in fig["batched"]:
-        m, sd, n = stats(res["angles_deg"])
-        kern = res["sphere_steps"] / res["launch_s"] if res["launch_s"] > 0 else float("nan")
-        res.update(angle_mean_deg=m, angle_sd_deg=sd, angle_n=n,
-                   kernel_sphere_steps_per_s=kern, kernel_ratio_to_cpu_1_thread=kern / cpu_kernel)
-        sph = statistics.fmean(res["spheres"]) if res["spheres"] else float("nan")
-        print(f"{'batch ' + a.backend:<14}{res['replicas']:>9}{sph:>9.0f}"
-              f"{res['replica_steps'] / res['replicas']:>9.0f}{res['wall_s']:>9.1f}"
-              f"{res['launch_s']:>9.1f}{res['sphere_steps_per_s']:>13.3g}"
-              f"{res['ratio_to_cpu_1_thread']:>9.2f}{kern:>10.3g}{kern / cpu_kernel:>7.2f}"
-              f"  {m:.2f} +- {sd:.2f} ({n})")
-    print("sph-steps/s: sphere-steps over the whole wall time (the tasks' Python work, "
-          "packing, transfers included); kernel/s: over the time in the engine's chunks "
-          "(CPU) or the batch launches (batched; transfers included); x: ratio to the "
-          "1-thread CPU engine's")
+        print(_batched_line("batch " + a.backend, res))
+    if fig.get("pile_cpu") or fig.get("pile_batched"):
+        print(f"piles: {pile['n_grains']} grains, t_end {pile['t_end']} s, settle "
+              f"{pile['settle']}")
+        if fig.get("pile_cpu"):
+            print(_cpu_line("cpu 1t piles", fig["pile_cpu"]))
+        if fig.get("pile_batched"):
+            print(_batched_line("batch piles", fig["pile_batched"]))
+    print(LEGEND)
+    for s in fig["skipped"]:
+        print(f"skipped {s}")
     save()
-    return 1 if any(r["errors"] for r in fig["batched"]) else 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

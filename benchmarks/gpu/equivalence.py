@@ -14,7 +14,7 @@ steps of 20 % of the Rayleigh step:
   falling and spinning onto the other across its axis, gravity on: several sphere pairs
   of two clumps at once, history carried through list rebuilds.
 - ``plate``: one grain thrown along a steel plate (``walls.RectPlate``) with back-spin,
-  gravity on: wall contacts sliding, then rolling.
+  gravity on: wall contacts sliding and tumbling (the grain bounces on its end spheres).
 
 Each vector runs ``--replicas`` times with different pair values (restitution, static
 and rolling friction of every pair, ``PAIR_SETS``): once per replica on the CPU engine
@@ -36,6 +36,7 @@ NVVM is missing.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -99,7 +100,7 @@ def build(vector, pair, rolling):
         b.add_wall(walls.RectPlate((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0),
                                    (0.05, 0.05)), material="steel")
         # lying flat, its spheres 0.02 mm above the plate, thrown at 0.25 m/s along x
-        # (30 deg off its long axis) with back-spin: it slides, then rolls and tumbles
+        # (30 deg off its long axis) with back-spin: it slides and tumbles
         b.add_body(t, (0.0, 0.0, 1.42e-3), quat=_quat((0, 0, 1), math.radians(30)),
                    velocity=(0.25, 0.02, -0.05), omega=(5.0, -60.0, 3.0))
     else:
@@ -131,11 +132,14 @@ def rel_diff(a, b):
     return d / scale if scale > 0 else d
 
 
-def check(backend, vectors, rollings, n_rep, scale, tol):
+def check(backend, vectors, rollings, n_rep, scale, tol, gateway=None):
+    """Run the vectors; (all passed, one row of figures per vector and rolling model).
+    ``gateway``: the batch's Gateway (default a new one on ``backend``; give one to
+    share its compiled kernel with other runs)."""
     from demcal.dem.batch import Gateway, run_batched
 
     pairs = [PAIR_SETS[k % len(PAIR_SETS)] for k in range(n_rep)]
-    gw = Gateway(backend)
+    gw = gateway if gateway is not None else Gateway(backend)
     rows, ok_all = [], True
     for rolling in rollings:
         for vec in vectors:
@@ -144,8 +148,8 @@ def check(backend, vectors, rollings, n_rep, scale, tol):
             t1 = time.perf_counter()
             width0 = gw.max_width
             gw.max_width = 0
-            bat = run_batched([lambda p=p: run_vector(vec, p, rolling, scale) for p in pairs],
-                              gateway=gw)
+            bat = run_batched([functools.partial(run_vector, vec, p, rolling, scale)
+                               for p in pairs], gateway=gw)
             t2 = time.perf_counter()
             errs = [o for o in bat if isinstance(o, BaseException)]
             if errs:
@@ -180,6 +184,12 @@ def ptx_mode(cc, out_path):
         from demcal.dem.batch import pack as P
     except ImportError as exc:
         print(f"SKIP --ptx: numba-cuda is not installed ({exc}); pip install -e .[gpu]")
+        return 0
+    from numba.cuda.cudadrv import nvvm
+
+    if not nvvm.is_available():
+        print("SKIP --ptx: NVVM (libnvvm) was not found; pip install -e .[gpu] "
+              "(numba-cuda[cu13] brings it) or point CUDA_HOME at a CUDA toolkit")
         return 0
     from demcal.dem import Simulation
 
