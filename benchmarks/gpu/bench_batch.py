@@ -170,6 +170,25 @@ def timed_gateway(backend, max_steps):
     return gw
 
 
+def kernel_report(gw):
+    """The compiled CUDA kernels' resources (registers and local memory per thread, the
+    largest cooperative grid at the driver's block size), or None off the GPU."""
+    drv = getattr(gw, "_driver", None)
+    if drv is None:
+        return None
+    from demcal.dem.batch._cuda import THREADS
+
+    out = []
+    for k in drv._kernels.values():
+        for spec in k.specializations.values():
+            out.append({"regs_per_thread": spec.get_regs_per_thread(),
+                        "local_mem_per_thread": spec.get_local_mem_per_thread(),
+                        "shared_mem_per_block": spec.get_shared_mem_per_block(),
+                        "threads_per_block": THREADS,
+                        "max_cooperative_blocks": spec.max_cooperative_grid_blocks(THREADS)})
+    return out
+
+
 def stats(xs):
     """(mean, SD ddof 1, n) of the finite values."""
     v = [x for x in xs if x is not None and math.isfinite(x)]
@@ -343,11 +362,10 @@ def main(argv=None) -> int:
         # the CPU piles run in processes (spawned: this one may hold a CUDA context)
         # alongside the batched runs, one thread each
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
 
         os.environ["NUMBA_NUM_THREADS"] = "1"
-        pool = ProcessPoolExecutor(a.cpu_workers, mp_context=multiprocessing.get_context("spawn"))
-        futs = [pool.submit(run_cpu_one, pile, s)
+        pool = multiprocessing.get_context("spawn").Pool(a.cpu_workers)
+        futs = [pool.apply_async(run_cpu_one, (pile, s))
                 for s in range(a.seed0, a.seed0 + a.pile_cpu_seeds)]
 
     prev = None
@@ -367,9 +385,22 @@ def main(argv=None) -> int:
               + (f", errors: {res['errors'][0]}" if res["errors"] else ""), flush=True)
         prev = res
 
+    if a.backend == "cuda":
+        try:
+            fig["kernels"] = kernel_report(gw)
+            print(f"CUDA kernel(s): {fig['kernels']}", flush=True)
+        except Exception as exc:  # noqa: BLE001 - a report only; the figures stand
+            print(f"(no kernel report: {exc!r})", flush=True)
     if futs:
-        fig["pile_cpu"] = _cpu_summary([f.result() for f in futs])
-        pool.shutdown()
+        t_wait = time.perf_counter()
+        try:
+            runs = [f.get(None if a.budget_s is None else max(left(), 1.0)) for f in futs]
+            fig["pile_cpu"] = _cpu_summary(runs)
+        except multiprocessing.TimeoutError:
+            skip("CPU piles", f"not done within the budget "
+                 f"({time.perf_counter() - t_wait:.0f} s waited)")
+        finally:
+            pool.terminate()
         save()
     if a.pile_replicas:
         # predicted from the CPU piles' sphere-steps and the fastest batched rate so far
