@@ -29,12 +29,14 @@ In order, in one process:
    side by side (mean and SD over the replicas); the piles' ratios are to those CPU
    piles (which ran several at once, so their rate is a loaded core's).
 
-Sphere-steps are counted alike for both engines: every chunk of n steps a Simulation
-runs adds n x its spheres at the chunk's start (the batch's :class:`Gateway` counters;
-for the CPU engine a counting gateway that runs each chunk on the CPU engine itself).
-``launch_s`` is the time in the batch launches (for ``cuda`` the transfers included;
-pack and unpack not), ``chunk_s`` the CPU engine's time in its compiled chunks; the
-rest of ``wall_s`` is the tasks' Python work (insertion, measurement) and the packing.
+Sphere-steps are counted alike for both engines (:class:`StepCounter`): every chunk a
+Simulation runs adds the steps its step counter moved x its spheres at the chunk's start.
+Three rates: over the wall time (each replica's model building, the tasks' Python work
+between chunks, the packing, the transfers and the pile's measurement included: what a
+campaign sees), over the stepping time (first chunk to last: building and measurement
+excluded) and over the kernel time (the CPU engine's compiled chunks; the batch
+launches, for ``cuda`` with their transfers; the gateway's own count of the batched
+sphere-steps), each with its ratio to the 1-thread CPU engine's same rate.
 
 ``--budget-s``: a throughput size is skipped when the previous (smaller) one took
 longer than the time left, the piles when their predicted time (the CPU piles'
@@ -49,11 +51,13 @@ was measured). Exit code 1 when a run raised or a test vector failed.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
 import statistics
 import sys
+import threading
 import time
 
 #: the quick preset's plate (the steel group of the shipped study)
@@ -74,54 +78,109 @@ def quick_settings():
     return kw
 
 
+def seed_dt(kw, seed, n_templates=16):
+    """The default time step of ``seed``'s funnel model [s]: 20 % (the engine's
+    ``DEFAULT_FRACTION``) of the Rayleigh step of the smallest sphere of the grains the
+    seed draws (as ``repose.build_repose_model`` draws them: ``n_templates`` grains from
+    the grain's size distribution with ``default_rng(seed)``), without building the
+    model (whose templates' mass properties take seconds)."""
+    import numpy as np
+
+    from demcal.dem.timestep import DEFAULT_FRACTION, rayleigh_time_step
+    from demcal.virtual._common import resolve_system
+
+    sys_ = resolve_system(None, kw.get("shear_modulus"), kw.get("pairs"))
+    base = sys_.grain
+    rng = np.random.default_rng(seed)
+    grains = base.sample(rng, n_templates) if base.size_sd is not None else [base]
+    m = sys_.particle_material
+    r_min = min(float(np.min(g.radii)) for g in grains)
+    return DEFAULT_FRACTION * rayleigh_time_step(r_min, m.density, m.shear_modulus,
+                                                 m.poisson_ratio)
+
+
 def common_dt(kw, seeds):
-    """The smallest default time step over ``seeds`` [s]: 20 % (the engine's
-    ``DEFAULT_FRACTION``) of each seed's model's Rayleigh step (its grains' sizes are
-    drawn from the seed)."""
-    from demcal.dem.timestep import DEFAULT_FRACTION
-    from demcal.virtual.repose import apparatus_from_dict, build_repose_model
-
-    geo = apparatus_from_dict(kw["geometry"]) if kw.get("geometry") else None
-    return min(DEFAULT_FRACTION * build_repose_model(
-        kw["plate"], min(kw["n_grains"], 20), s, shear_modulus=kw["shear_modulus"],
-        geometry=geo)[0].rayleigh_time_step() for s in seeds)
+    """The smallest :func:`seed_dt` over ``seeds`` [s]: replicas of one launch must share
+    their time step."""
+    return min(seed_dt(kw, s) for s in seeds)
 
 
-class CountingGateway:
-    """Runs each chunk of its thread's Simulations on the CPU engine and counts the
-    steps and sphere-steps as :class:`demcal.dem.batch.Gateway` counts them."""
+class StepCounter:
+    """Counts what every Simulation of this process steps: each call of
+    ``Simulation._run_chunk`` (the one place both engines pass through: the CPU engine
+    runs the chunk, a batched task hands it to its gateway) adds the steps the
+    Simulation's own step counter moved and those steps x its spheres at the call; the
+    first call's start and the last one's end give the stepping time. Steps that a
+    gateway ran on the CPU engine instead (a replica too fast for the batch's cells)
+    are counted again in ``fallback_steps``."""
 
     def __init__(self):
-        self.replica_steps = 0
-        self.sphere_steps = 0
-        self.chunk_s = 0.0
+        self.lock = threading.Lock()
+        self.installed = False
+        self.reset()
 
-    def run_chunk(self, sim, n_steps, t_stop):
-        ns = sim.state.n_spheres
-        t0 = time.perf_counter()
-        done, status, info = sim._run_chunk(n_steps, t_stop, batched=False)
-        self.chunk_s += time.perf_counter() - t0
-        self.replica_steps += done
-        self.sphere_steps += done * ns
-        return done, status, info
+    def reset(self):
+        self.steps = 0
+        self.sphere_steps = 0
+        self.fallback_steps = 0
+        self.chunk_s = 0.0
+        self.first = math.inf
+        self.last = -math.inf
+
+    def install(self):
+        if self.installed:
+            return
+        from demcal.dem.batch.context import current_gateway
+        from demcal.dem.simulation import Simulation
+
+        real = Simulation._run_chunk
+        counter = self
+
+        def counted(sim, n_steps, t_stop, batched=True):
+            outer = batched or current_gateway() is None
+            ns = sim.state.n_spheres
+            s0 = sim.step_count
+            t0 = time.perf_counter()
+            try:
+                return real(sim, n_steps, t_stop, batched)
+            finally:
+                t1 = time.perf_counter()
+                ds = sim.step_count - s0
+                with counter.lock:
+                    if outer:
+                        counter.steps += ds
+                        counter.sphere_steps += ds * ns
+                        counter.chunk_s += t1 - t0
+                        counter.first = min(counter.first, t0)
+                        counter.last = max(counter.last, t1)
+                    else:
+                        counter.fallback_steps += ds
+
+        Simulation._run_chunk = counted
+        self.installed = True
+
+    @property
+    def stepping_s(self):
+        return max(self.last - self.first, 0.0)
+
+
+COUNTER = StepCounter()
 
 
 def run_cpu_one(kw, seed):
-    """One CPU-engine run (one thread): a dict of wall_s, sphere_steps, steps, spheres,
-    angle_deg."""
-    from demcal.dem.batch.context import set_gateway
+    """One CPU-engine run (one thread): a dict of its figures (``wall_s``, ``chunk_s``
+    the time in its chunks, ``stepping_s`` first chunk to last, ``sphere_steps``,
+    ``steps``, ``spheres`` at the end, ``angle_deg``)."""
     from demcal.virtual.repose import run_repose
 
-    gw = CountingGateway()
-    set_gateway(gw)
-    try:
-        t0 = time.perf_counter()
-        r = run_repose(seed=seed, threads=1, **kw)
-        wall = time.perf_counter() - t0
-    finally:
-        set_gateway(None)
-    return {"seed": seed, "wall_s": wall, "chunk_s": gw.chunk_s, "sphere_steps": gw.sphere_steps,
-            "steps": gw.replica_steps, "spheres": _spheres(r),
+    COUNTER.install()
+    COUNTER.reset()
+    t0 = time.perf_counter()
+    r = run_repose(seed=seed, threads=1, **kw)
+    wall = time.perf_counter() - t0
+    c = COUNTER
+    return {"seed": seed, "wall_s": wall, "chunk_s": c.chunk_s, "stepping_s": c.stepping_s,
+            "sphere_steps": c.sphere_steps, "steps": c.steps, "spheres": _spheres(r),
             "angle_deg": r.angle_of_repose_deg, "simulated_s": r.simulated_s}
 
 
@@ -131,22 +190,29 @@ def _spheres(result):
 
 
 def run_batched_size(gw, kw, seeds):
-    """R = len(seeds) replicas through ``gw``: a dict of the figures of this run."""
+    """R = len(seeds) replicas through ``gw``: a dict of the figures of this run (as
+    :func:`run_cpu_one`'s, summed over the replicas, and the gateway's: ``launch_s`` in
+    its launches, ``launches``, ``max_width``, ``gateway_sphere_steps``)."""
     from demcal.dem.batch import run_batched
     from demcal.virtual.repose import run_repose
 
-    c0 = (gw.launches, gw.replica_steps, gw.sphere_steps)
+    COUNTER.install()
+    COUNTER.reset()
+    c0 = (gw.launches, gw.sphere_steps)
     l0 = gw.launch_s
     gw.max_width = 0
-    tasks = [lambda s=s: run_repose(seed=s, threads=1, **kw) for s in seeds]
+    tasks = [functools.partial(run_repose, seed=s, threads=1, **kw) for s in seeds]
     t0 = time.perf_counter()
     out = run_batched(tasks, gateway=gw)
     wall = time.perf_counter() - t0
+    c = COUNTER
     errors = [repr(o) for o in out if isinstance(o, BaseException)]
     ok = [o for o in out if not isinstance(o, BaseException)]
-    return {"replicas": len(seeds), "wall_s": wall, "launch_s": gw.launch_s - l0,
-            "launches": gw.launches - c0[0], "replica_steps": gw.replica_steps - c0[1],
-            "sphere_steps": gw.sphere_steps - c0[2], "max_width": gw.max_width,
+    return {"replicas": len(seeds), "wall_s": wall, "stepping_s": c.stepping_s,
+            "launch_s": gw.launch_s - l0, "launches": gw.launches - c0[0],
+            "steps": c.steps, "sphere_steps": c.sphere_steps,
+            "fallback_steps": c.fallback_steps,
+            "gateway_sphere_steps": gw.sphere_steps - c0[1], "max_width": gw.max_width,
             "errors": errors, "angles_deg": [o.angle_of_repose_deg for o in ok],
             "spheres": [_spheres(o) for o in ok], "simulated_s": [o.simulated_s for o in ok]}
 
@@ -197,62 +263,69 @@ def stats(xs):
     return statistics.fmean(v), (statistics.stdev(v) if len(v) > 1 else float("nan")), len(v)
 
 
-def _row(label, n, spheres, steps, wall, kern_s, rate, ratio, kern, kratio, angles):
-    m, sd, na = angles
-    return (f"{label:<14}{n:>9}{spheres:>9.0f}{steps:>9.0f}{wall:>9.1f}{kern_s:>9.1f}"
-            f"{rate:>13.3g}{ratio:>9.2f}{kern:>10.3g}{kratio:>7.2f}  {m:.2f} +- {sd:.2f} ({na})")
+RATES = (("wall", "wall_s"), ("stepping", "stepping_s"), ("kernel", "kernel_s"))
+
+
+def _rates(res, steps_for_kernel):
+    """sphere-steps/s over the wall, stepping and kernel times of ``res``."""
+    for name, key in RATES:
+        n = steps_for_kernel if name == "kernel" else res["sphere_steps"]
+        res[f"{name}_sphere_steps_per_s"] = n / res[key] if res[key] > 0 else math.nan
+    return res
 
 
 def _cpu_summary(runs):
-    rates = [r["sphere_steps"] / r["wall_s"] for r in runs]
+    """The CPU runs' figures summed (rates over the sums) and their angles."""
+    tot = {k: sum(r[k] for r in runs) for k in ("wall_s", "stepping_s", "chunk_s",
+                                                 "sphere_steps", "steps")}
+    tot["kernel_s"] = tot["chunk_s"]
     m, sd, n = stats([r["angle_deg"] for r in runs])
-    return {"runs": runs, "sphere_steps_per_s": statistics.median(rates),
-            "kernel_sphere_steps_per_s": (sum(r["sphere_steps"] for r in runs)
-                                          / sum(r["chunk_s"] for r in runs)),
-            "angle_mean_deg": m, "angle_sd_deg": sd, "angle_n": n}
-
-
-def _cpu_line(label, c):
-    r0 = c["runs"]
-    return _row(label, len(r0), statistics.fmean(r["spheres"] for r in r0),
-                statistics.fmean(r["steps"] for r in r0),
-                statistics.fmean(r["wall_s"] for r in r0),
-                statistics.fmean(r["chunk_s"] for r in r0), c["sphere_steps_per_s"], 1.0,
-                c["kernel_sphere_steps_per_s"], 1.0,
-                (c["angle_mean_deg"], c["angle_sd_deg"], c["angle_n"]))
-
-
-def _batched_line(label, res):
-    sph = statistics.fmean(res["spheres"]) if res["spheres"] else float("nan")
-    return _row(label, res["replicas"], sph, res["replica_steps"] / res["replicas"],
-                res["wall_s"], res["launch_s"], res["sphere_steps_per_s"],
-                res["ratio_to_cpu_1_thread"], res["kernel_sphere_steps_per_s"],
-                res["kernel_ratio_to_cpu_1_thread"],
-                (res["angle_mean_deg"], res["angle_sd_deg"], res["angle_n"]))
+    out = _rates(dict(tot, replicas=len(runs), runs=runs,
+                      spheres=[r["spheres"] for r in runs]), tot["sphere_steps"])
+    out.update(angle_mean_deg=m, angle_sd_deg=sd, angle_n=n)
+    for name, _ in RATES:
+        out[f"{name}_ratio_to_cpu_1_thread"] = 1.0
+    return out
 
 
 def _finish(res, cpu):
-    """Rates and ratios of a batched run against the CPU engine's summary ``cpu``."""
-    nan = float("nan")
-    res["sphere_steps_per_s"] = res["sphere_steps"] / res["wall_s"]
-    res["kernel_sphere_steps_per_s"] = (res["sphere_steps"] / res["launch_s"]
-                                        if res["launch_s"] > 0 else nan)
-    res["ratio_to_cpu_1_thread"] = res["sphere_steps_per_s"] / (
-        cpu["sphere_steps_per_s"] if cpu else nan)
-    res["kernel_ratio_to_cpu_1_thread"] = res["kernel_sphere_steps_per_s"] / (
-        cpu["kernel_sphere_steps_per_s"] if cpu else nan)
+    """Rates of a batched run, their ratios to the CPU summary ``cpu``, its angles."""
+    res["kernel_s"] = res["launch_s"]
+    _rates(res, res["gateway_sphere_steps"])
+    for name, _ in RATES:
+        k = f"{name}_sphere_steps_per_s"
+        res[f"{name}_ratio_to_cpu_1_thread"] = res[k] / cpu[k] if cpu else math.nan
     m, sd, n = stats(res["angles_deg"])
     res.update(angle_mean_deg=m, angle_sd_deg=sd, angle_n=n)
     return res
 
 
-HEADER = (f"{'engine':<14}{'replicas':>9}{'spheres':>9}{'steps':>9}{'wall s':>9}"
-          f"{'kernel s':>9}{'sph-steps/s':>13}{'x CPU 1t':>9}{'kernel/s':>10}{'x':>7}"
-          "  angle deg (mean +- SD, n)")
-LEGEND = ("spheres: per replica at the end; steps: per replica; sph-steps/s: sphere-steps "
-          "over the whole wall time (the tasks' Python work, packing, transfers included); "
-          "kernel s, kernel/s: the time in the CPU engine's chunks or in the batch launches "
-          "(transfers included) and the rate over it; x: ratio to the 1-thread CPU engine's")
+HEADER = (f"{'engine':<13}{'R':>4}{'spheres':>8}{'steps':>7}{'wall s':>8}{'step s':>8}"
+          f"{'kern s':>8}{'wall/s':>10}{'x':>6}{'stepping/s':>11}{'x':>6}{'kernel/s':>10}"
+          f"{'x':>6}  angle deg (mean +- SD, n)")
+LEGEND = ("R: replicas; spheres: per replica at the end; steps: per replica; sphere-steps/s "
+          "over the wall time (wall: model building, the tasks' Python work, packing, "
+          "transfers and the pile's measurement included), the stepping time (first chunk "
+          "to last: the work between chunks included, building and measurement not) and the "
+          "kernel time (the CPU engine's chunks, or the batch launches with their "
+          "transfers); wall s, step s, kern s: per run for the CPU engine (its runs one after "
+          "another), for the whole batch for the batched rows; x: the ratio to the "
+          "1-thread CPU engine's same rate")
+
+
+def _line(label, res):
+    sph = statistics.fmean(res["spheres"]) if res["spheres"] else math.nan
+    R = res["replicas"]
+    cells = "".join(f"{res[f'{n}_sphere_steps_per_s']:>{w}.3g}"
+                    f"{res[f'{n}_ratio_to_cpu_1_thread']:>6.2f}"
+                    for (n, _), w in zip(RATES, (10, 11, 10), strict=True))
+    return (f"{label:<13}{R:>4}{sph:>8.0f}{res['steps'] / R:>7.0f}{res['wall_s'] / R:>8.1f}"
+            f"{res['stepping_s'] / R:>8.1f}{res['kernel_s'] / R:>8.1f}"
+            if label.startswith("cpu") else
+            f"{label:<13}{R:>4}{sph:>8.0f}{res['steps'] / R:>7.0f}{res['wall_s']:>8.1f}"
+            f"{res['stepping_s']:>8.1f}{res['kernel_s']:>8.1f}") + (
+        f"{cells}  {res['angle_mean_deg']:.2f} +- {res['angle_sd_deg']:.2f} "
+        f"({res['angle_n']})")
 
 
 def main(argv=None) -> int:
@@ -354,8 +427,11 @@ def main(argv=None) -> int:
         runs = [run_cpu_one(kw, s) for s in range(a.seed0, a.seed0 + a.cpu_seeds)]
         fig["cpu"] = _cpu_summary(runs)
         save()
-        print(f"CPU engine, 1 thread: {fig['cpu']['sphere_steps_per_s']:.3g} sphere-steps/s "
-              f"(median of {len(runs)})", flush=True)
+        c = fig["cpu"]
+        print(f"CPU engine, 1 thread: {c['wall_sphere_steps_per_s']:.3g} sphere-steps/s over "
+              f"the wall time, {c['stepping_sphere_steps_per_s']:.3g} stepping, "
+              f"{c['kernel_sphere_steps_per_s']:.3g} in its chunks ({len(runs)} run(s))",
+              flush=True)
 
     pool = futs = None
     if a.pile_cpu_seeds:
@@ -381,7 +457,8 @@ def main(argv=None) -> int:
         save()
         print(f"  R={R}: {res['wall_s']:.1f} s wall ({res['launch_s']:.1f} s in "
               f"{res['launches']} launches, width {res['max_width']}), "
-              f"{res['sphere_steps_per_s']:.3g} sphere-steps/s"
+              f"{res['wall_sphere_steps_per_s']:.3g} sphere-steps/s over the wall time, "
+              f"{res['stepping_sphere_steps_per_s']:.3g} stepping"
               + (f", errors: {res['errors'][0]}" if res["errors"] else ""), flush=True)
         prev = res
 
@@ -404,7 +481,7 @@ def main(argv=None) -> int:
         save()
     if a.pile_replicas:
         # predicted from the CPU piles' sphere-steps and the fastest batched rate so far
-        rate = max((r["sphere_steps_per_s"] for r in fig["batched"]), default=0.0)
+        rate = max((r["wall_sphere_steps_per_s"] for r in fig["batched"]), default=0.0)
         per = (statistics.fmean(r["sphere_steps"] for r in fig["pile_cpu"]["runs"])
                if fig.get("pile_cpu") else math.nan)
         need = per * a.pile_replicas / rate if rate > 0 else math.nan
@@ -422,16 +499,16 @@ def main(argv=None) -> int:
     print(f"throughput: {kw['n_grains']} grains, t_end {kw['t_end']} s, settle {kw['settle']}")
     print(HEADER)
     if fig["cpu"]:
-        print(_cpu_line("cpu 1 thread", fig["cpu"]))
+        print(_line("cpu 1 thread", fig["cpu"]))
     for res in fig["batched"]:
-        print(_batched_line("batch " + a.backend, res))
+        print(_line("batch " + a.backend, res))
     if fig.get("pile_cpu") or fig.get("pile_batched"):
         print(f"piles: {pile['n_grains']} grains, t_end {pile['t_end']} s, settle "
               f"{pile['settle']}")
         if fig.get("pile_cpu"):
-            print(_cpu_line("cpu 1t piles", fig["pile_cpu"]))
+            print(_line("cpu 1t piles", fig["pile_cpu"]))
         if fig.get("pile_batched"):
-            print(_batched_line("batch piles", fig["pile_batched"]))
+            print(_line("batch piles", fig["pile_batched"]))
     print(LEGEND)
     for s in fig["skipped"]:
         print(f"skipped {s}")
