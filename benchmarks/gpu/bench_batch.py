@@ -485,7 +485,10 @@ def main(argv=None) -> int:
         per = (statistics.fmean(r["sphere_steps"] for r in fig["pile_cpu"]["runs"])
                if fig.get("pile_cpu") else math.nan)
         need = per * a.pile_replicas / rate if rate > 0 else math.nan
-        if a.budget_s is not None and not need < left():
+        if rate == 0:
+            print("  piles: no batched rate measured to predict their time from; they run "
+                  "under the caller's time limit", flush=True)
+        if a.budget_s is not None and rate > 0 and not need < left():
             skip(f"piles R={a.pile_replicas}", f"predicted {need:.0f} s "
                  f"({per:.3g} sphere-steps each at {rate:.3g}/s), {max(left(), 0):.0f} s left")
         else:

@@ -9,8 +9,9 @@
 #      steel plate; 3 replicas with different pair values; batch vs CPU engine, 1e-12);
 #   3. the quick preset's funnel pile, shortened to T_END s, on the CPU engine, one
 #      thread: the baseline of every ratio;
-#   4. the same at REPLICAS (1 16 64) batched replicas on the GPU: sphere-steps/s and the
-#      ratio to the 1-thread CPU engine;
+#   4. the same at REPLICAS (1 64 16: the goal's 64 before 16, should the time run out)
+#      batched replicas on the GPU: sphere-steps/s and the ratio to the 1-thread CPU
+#      engine, over the wall time, the stepping time and the kernel time;
 #   5. if the time left allows (predicted from step 4's rate), PILE_REPLICAS full quick
 #      piles on the GPU against PILE_CPU_SEEDS CPU piles run alongside on the host's
 #      cores (one thread each): their angles side by side.
@@ -34,16 +35,18 @@
 #     backend was written against numba-cuda 0.30.4; if the probe shows another version
 #     that fails, fetch its wheel on a machine with pip (no dependencies: the image has
 #     cuda-bindings, cuda-core, cuda-pathfinder):
-#       echo /.whl/ >> .git/info/exclude
 #       python3 -m pip download --no-deps --only-binary=:all: --python-version 3.12 \
 #         --implementation cp --platform manylinux_2_28_x86_64 -d .whl numba-cuda==0.30.4
-#     (1.9 MB) and rerun with carry=[".whl"];
+#     (1.9 MB; .gitignore keeps .whl/ out of git) and rerun with carry=[".whl"];
 #   - CHECK_PIP_INSTALL=1 (a machine with a registry): pip install -e ".[gpu]" instead.
 #
 # Settings (environment): CHECK_BUDGET_S (290), T_END (0.4 s: the throughput runs' pile,
-# GRAINS grains, cut at T_END), GRAINS (900), REPLICAS ("1 16 64"), PILE_REPLICAS (64),
-# PILE_CPU_SEEDS (8), PILE_GRAINS (900), PYTHON (python3); BACKEND=cpu runs the same
-# steps on the batched CPU reference without a GPU (nvidia-smi and the GPU probe
+# GRAINS grains, cut at T_END), GRAINS (900), REPLICAS ("1 64 16"), PILE_REPLICAS (16),
+# PILE_CPU_SEEDS (8), PILE_GRAINS (900), EQUIV (1; 0 skips the vectors), PYTHON
+# (python3). A second call for the piles alone, once the first has shown the rate:
+#   REPLICAS= EQUIV=0 PILE_REPLICAS=64 bash benchmarks/gpu/check.sh
+# (the compiles, ~1.5-2 min, are paid again: the machine starts bare). BACKEND=cpu runs
+# the same steps on the batched CPU reference without a GPU (nvidia-smi and the GPU probe
 # skipped): how the script itself is tested, e.g. BACKEND=cpu GRAINS=30 T_END=0.1
 # REPLICAS="1 2" PILE_REPLICAS=2 PILE_CPU_SEEDS=2 PILE_GRAINS=60 bash check.sh. Exit
 # code: non-zero when nvidia-smi, the probe, a run or a test vector failed.
@@ -57,8 +60,9 @@ mkdir -p "$OUT"
 PY=${PYTHON:-python3}
 BUDGET=${CHECK_BUDGET_S:-290}
 T_END=${T_END:-0.4}
-REPLICAS=${REPLICAS:-"1 16 64"}
-PILE_REPLICAS=${PILE_REPLICAS:-64}
+REPLICAS=${REPLICAS-"1 64 16"}
+PILE_REPLICAS=${PILE_REPLICAS:-16}
+EQUIV=${EQUIV:-1}
 PILE_CPU_SEEDS=${PILE_CPU_SEEDS:-8}
 PILE_GRAINS=${PILE_GRAINS:-900}
 GRAINS=${GRAINS:-900}
@@ -129,9 +133,11 @@ EOF
 
 LEFT=$(( BUDGET - $(elapsed) - 5 ))
 say "bench_batch.py (budget ${LEFT} s)"
-# shellcheck disable=SC2086  # REPLICAS is a list of sizes
+EQ=""
+[ "$EQUIV" = 1 ] && EQ=--equivalence
+# shellcheck disable=SC2086  # REPLICAS is a list of sizes, EQ one flag or none
 timeout -k 5 $(( LEFT + 5 )) "$PY" benchmarks/gpu/bench_batch.py --backend "$BACKEND" \
-  --equivalence --replicas $REPLICAS --grains "$GRAINS" --t-end "$T_END" --settle time \
+  $EQ --replicas $REPLICAS --grains "$GRAINS" --t-end "$T_END" --settle time \
   --cpu-seeds 1 --pile-replicas "$PILE_REPLICAS" --pile-cpu-seeds "$PILE_CPU_SEEDS" \
   --pile-grains "$PILE_GRAINS" --cpu-workers "$PILE_CPU_SEEDS" --budget-s "$LEFT" \
   --out "$OUT/figures.json" 2>&1 | tee "$OUT/check.log"
