@@ -251,7 +251,9 @@ def kernel_report(gw):
                         "local_mem_per_thread": spec.get_local_mem_per_thread(),
                         "shared_mem_per_block": spec.get_shared_mem_per_block(),
                         "threads_per_block": THREADS,
-                        "max_cooperative_blocks": spec.max_cooperative_grid_blocks(THREADS)})
+                        # a _Kernel's method (the specialised dispatcher has none)
+                        "max_cooperative_blocks": next(iter(spec.overloads.values()))
+                        .max_cooperative_grid_blocks(THREADS)})
     return out
 
 
@@ -360,7 +362,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the figures here (JSON)")
     a = ap.parse_args(argv)
     if any(r < 1 for r in a.replicas) or a.pile_replicas < 0:
-        ap.error("--replicas, --pile-replicas: sizes must be >= 1")
+        ap.error("--replicas: each size must be >= 1; --pile-replicas: >= 0")
     if a.cpu_seeds < 0 or a.pile_cpu_seeds < 0 or a.cpu_workers < 1:
         ap.error("--cpu-seeds, --pile-cpu-seeds must be >= 0 and --cpu-workers >= 1")
 
