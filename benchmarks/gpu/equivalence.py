@@ -23,8 +23,10 @@ and rolling friction of every pair, ``PAIR_SETS``): once per replica on the CPU 
 momentum the difference is ``max |batch - cpu| / max |cpu|`` over the bodies' components
 (relative to the quantity's own scale, so that a component that stays near zero does
 not divide by zero); the vector passes when the largest is below ``--tol`` (float64:
-1e-12) and the CPU run was changed by its contacts (its final velocity differs from the
-contact-free one by more than 1 %: a vector that misses its contact tests nothing).
+1e-12), every replica ran in one launch with the others and every step in the batch
+(none handed back to the CPU engine), and the CPU run was changed by its contacts (its
+final velocity differs from the contact-free one by more than 1 %: a vector that misses
+its contact tests nothing).
 Exit code 1 when any vector fails.
 
 ``--ptx``: compile the CUDA kernel for compute capability ``--cc`` (default 9.0,
@@ -148,6 +150,7 @@ def check(backend, vectors, rollings, n_rep, scale, tol, gateway=None):
             t1 = time.perf_counter()
             width0 = gw.max_width
             gw.max_width = 0
+            rs0 = gw.replica_steps
             bat = run_batched([functools.partial(run_vector, vec, p, rolling, scale)
                                for p in pairs], gateway=gw)
             t2 = time.perf_counter()
@@ -158,12 +161,15 @@ def check(backend, vectors, rollings, n_rep, scale, tol, gateway=None):
                      for q in QUANTITIES}
             moved = min(rel_diff(c["body_vel"], c["free_vel"]) for c in cpu)
             steps_same = all(b["steps"] == c["steps"] for b, c in zip(bat, cpu, strict=True))
-            ok = (max(worst.values()) <= tol and moved > 0.01 and steps_same
+            # every step in the batch (none handed back to the CPU engine as too fast)
+            in_batch = gw.replica_steps - rs0 == sum(b["steps"] for b in bat)
+            ok = (max(worst.values()) <= tol and moved > 0.01 and steps_same and in_batch
                   and gw.max_width == n_rep)
             ok_all &= ok
             rows.append({"vector": vec, "rolling": rolling, "replicas": n_rep,
                          "steps": cpu[0]["steps"], "width": gw.max_width,
-                         "contact_change": moved, "cpu_s": t1 - t0, "batch_s": t2 - t1,
+                         "contact_change": moved, "all_steps_batched": in_batch,
+                         "cpu_s": t1 - t0, "batch_s": t2 - t1,
                          **{f"rel_{q}": v for q, v in worst.items()}, "pass": ok})
             gw.max_width = max(width0, gw.max_width)
             r = rows[-1]
