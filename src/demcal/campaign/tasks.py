@@ -8,8 +8,9 @@ callback), ``out_dir`` (a folder for pictures) and ``system`` (the study's
 :class:`demcal.system.System`: particle, grain, materials as simulated, pair table; the
 particle's shear modulus is then the system's and ``shear_modulus`` is not passed).
 ``"repose"`` (the funnel pile,
-:func:`demcal.virtual.repose.run_repose`) and ``"level"`` (the leveling blade,
-:func:`demcal.virtual.level.run_level`) ship; tests register cheap stand-ins with
+:func:`demcal.virtual.repose.run_repose`), ``"level"`` (the leveling blade,
+:func:`demcal.virtual.level.run_level`) and ``"shear"`` (the direct shear box,
+:func:`demcal.virtual.shear.run_shear`) ship; tests register cheap stand-ins with
 :func:`register`. Functions must be importable module-level functions so that they
 pickle by reference into worker processes.
 """
@@ -113,6 +114,25 @@ def _check_level(options: dict, where: str) -> None:
     check_against_signature(run_level, options, where)
 
 
+def _shear(**kw):
+    """The direct shear test (:func:`demcal.virtual.shear.run_shear`): the study's
+    ``[shear]``-style apparatus comes as ``apparatus`` (a table, lengths in mm), the
+    plate is the lid's and the walls' material; the response is its peak angle."""
+    from demcal.virtual.shear import run_shear
+
+    return run_shear(**kw)
+
+
+def _check_shear(options: dict, where: str) -> None:
+    """The shear test's options: parameters of run_shear (the campaign's own arguments
+    excluded, :data:`RESERVED`), the normal stresses checked."""
+    from demcal.virtual.shear import check_normal_stresses, run_shear
+
+    check_against_signature(run_shear, options, where)
+    if "normal_stresses" in options:
+        check_normal_stresses(options["normal_stresses"], f"{where}.normal_stresses")
+
+
 #: packages whose code decides a pile's angle: their source enters the engine version
 ENGINE_PACKAGES = ("dem", "virtual", "grain", "imaging")
 
@@ -145,6 +165,7 @@ def _demcal_version() -> str:
 REGISTRY: dict[str, VirtualTest] = {
     "repose": VirtualTest("repose", _repose, _demcal_version, _check_repose),
     "level": VirtualTest("level", _level, _demcal_version, _check_level),
+    "shear": VirtualTest("shear", _shear, _demcal_version, _check_shear),
 }
 
 

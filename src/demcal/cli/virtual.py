@@ -10,12 +10,15 @@
     demcal virtual invert drop|roll|slip VALUE [--study FILE] [--shape grain] [--plate NAME]
     demcal virtual level [--study FILE] [--plate NAME] [--seed S] [--depth-mm D]
                          [--speed V] [--travel-mm T] [--out-dir DIR] [--json] ...
+    demcal virtual shear [--study FILE] [--plate NAME] [--seed S]
+                         [--normal-stress-pa S ...] [--out-dir DIR] [--json] ...
     demcal virtual level-uq --campaign DIR [--pb DIR] [--samples N] [--replicates K]
                             --out DIR [--workers W] [--dask ADDRESS]
 
 ``--study FILE`` runs that study file's particle (its [materials], [grain] and [bench]
 pair table; for repose also its [virtual_test]: grain count, shear modulus, apparatus;
-for level its [level]: the box, the bed and the blade);
+for level its [level]: the box, the bed and the blade; for shear its [shear]: the
+box and the normal stresses);
 without it, the shipped wheat 2025 study. ``--plate`` is any material with a pair to
 the particle (the particle's own name: the particle-particle pair); ``--set`` takes the
 study's pair names, in either order. Options given override the study's values.
@@ -154,6 +157,26 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--side-walls", choices=("frictionless", "blade"), default=None,
                    help="frictionless side walls (default) or of the blade's material")
 
+    lv.add_argument("--phi-source", default=None, metavar="heap|shear|DEG",
+                    help="the wedge band's friction angle: the heap's slope, the direct "
+                    "shear test's peak angle (the study's [shear]) or an angle in deg "
+                    "(default: the study's [level] phi_source, else heap)")
+    lv.add_argument("--phi-se-deg", type=_finite, default=None,
+                    help="the given angle's standard error [deg] (with --phi-source DEG)")
+
+    sh = sub.add_parser("shear", help="direct shear box: the bed's internal friction "
+                        "angle (peak and critical state)")
+    _common(sh)
+    sh.add_argument("--seed", type=int, default=None, help="(default: the study's [shear])")
+    sh.add_argument("--normal-stress-pa", type=_finite, nargs="+", default=None,
+                    metavar="S", help="the lid's normal stresses [Pa], one test each "
+                    "(default: the study's [shear], else 100 250 400)")
+    sh.add_argument("--out-dir", help="write shear.png, result.json here")
+    sh.add_argument("--threads", type=int, default=None)
+    g = sh.add_argument_group("apparatus (default: the study's [shear]; docs/virtual_lab.md)")
+    for flag, what in SHEAR_FLAGS.items():
+        g.add_argument(flag, type=_finite, default=None, help=what)
+
     q = sub.add_parser("level-uq", help="the leveling test at a calibration's posterior "
                        "samples and calibrated set")
     q.add_argument("--campaign", metavar="DIR", default=None,
@@ -190,6 +213,17 @@ LEVEL_FLAGS = {
     "--speed": "blade speed [m/s] (0.1)",
     "--travel-mm": "blade travel [mm] (60)",
     "--start-mm": "blade's start from the back wall [mm] (15)",
+}
+
+
+#: shear box flags (ShearApparatus's field, lengths in mm) -> help
+SHEAR_FLAGS = {
+    "--box-length-mm": "box length along the shear [mm] (default 60)",
+    "--box-width-mm": "box width [mm] (45); frictionless side walls",
+    "--lower-depth-mm": "the lower box's depth: the shear plane's height [mm] (20)",
+    "--upper-depth-mm": "the sample above the plane [mm] (20)",
+    "--speed": "the ring's speed [m/s] (0.02)",
+    "--travel-mm": "the ring's displacement [mm] (9)",
 }
 
 
@@ -257,6 +291,8 @@ def main(argv: list[str]) -> int:
     pairs = parse_sets(a.sets, system.pairs, system.particle)
     if a.test == "level":
         return _level(a, system, pairs)
+    if a.test == "shear":
+        return _shear(a, system, pairs)
     a.plate = a.plate or plate
     system.pair_with(a.plate, "--plate")
     progress = None if (a.quiet) else True
@@ -291,12 +327,90 @@ def _level_spec(path):
     return LevelSpec.from_dict(d["level"]) if "level" in d else LevelSpec()
 
 
+def _shear_spec(path):
+    """The study's ``[shear]`` (:class:`demcal.campaign.schema.shear.ShearSpec`; its
+    defaults when the study has none)."""
+    from demcal.campaign.schema.shear import ShearSpec
+    from demcal.system import read_study_text
+
+    d, _, _ = read_study_text(path)
+    return ShearSpec.from_dict(d["shear"]) if "shear" in d else ShearSpec()
+
+
+def _shear_apparatus(a, spec):
+    """The study's shear box with the flags given replacing its fields."""
+    from dataclasses import replace
+
+    from demcal.virtual.shear import LENGTH_FIELDS
+
+    kw = {}
+    for flag in SHEAR_FLAGS:
+        name = flag[2:].replace("-", "_").removesuffix("_mm")
+        v = getattr(a, flag[2:].replace("-", "_"), None)
+        if v is not None:
+            kw[name] = v * 1e-3 if name in LENGTH_FIELDS else v
+    if getattr(a, "plate", None) is not None and a.test == "shear":
+        kw["lid_material"] = a.plate
+    return replace(spec.apparatus, **kw).checked(cli=True)
+
+
+def _shear(a, system, pairs) -> int:
+    from demcal.virtual.shear import check_grain, check_normal_stresses, run_shear
+
+    spec = _shear_spec(a.study)
+    app = _shear_apparatus(a, spec)
+    system.pair_with(app.lid_material, "--plate")
+    check_grain(app, system.grain, "shear")
+    stresses = check_normal_stresses(a.normal_stress_pa or spec.normal_stresses,
+                                     "--normal-stress-pa")
+    sm = a.shear_modulus if a.shear_modulus is not None else (
+        spec.shear_modulus if spec.shear_modulus is not None else
+        _level_spec(a.study).shear_modulus)
+    res = run_shear(normal_stresses=stresses, seed=spec.seed if a.seed is None else a.seed,
+                    pairs=pairs, shear_modulus=sm, system=system, apparatus=app,
+                    progress=None if a.quiet else True, out_dir=a.out_dir, dt=a.dt,
+                    threads=a.threads)
+    if a.json:
+        _print(res, True, [])
+        return 0
+    for k in ("phi_peak_deg", "phi_peak_se_deg", "phi_critical_deg", "phi_critical_se_deg"):
+        print(f"{k}: {getattr(res, k):.4g}")
+    for p in res.points:
+        print(f"sigma_lid {p['normal_stress_pa']:g} Pa: peak {p['phi_peak_deg']:.2f} deg at "
+              f"sigma {p['sigma_peak_pa']:.0f} Pa, critical {p['phi_critical_deg']:.2f} deg, "
+              f"dilation {p['dilation_mm']:.2f} mm, packing {p['packing_fraction']:.3f}")
+    print(f"wall_s: {res.wall_s:.4g}")
+    return 0
+
+
+def _phi_source(text):
+    """``--phi-source``: heap, shear or an angle [deg]."""
+    if text is None or text in ("heap", "shear"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        from demcal.errors import InputError
+
+        raise InputError("--phi-source", f"expected heap, shear or an angle [deg], got "
+                         f"{text!r}") from None
+
+
 def _level(a, system, pairs) -> int:
     from dataclasses import replace
 
-    from demcal.virtual.level import LENGTH_FIELDS, check_grain, run_level
+    from demcal.virtual.level import LENGTH_FIELDS, check_grain, check_phi_source, run_level
 
     spec = _level_spec(a.study)
+    source = _phi_source(a.phi_source)
+    phi_se = a.phi_se_deg
+    if source is None:
+        source, phi_se = spec.phi_source, (spec.phi_se if phi_se is None else phi_se)
+    check_phi_source(source, phi_se, "--phi-source", "--phi-se-deg")
+    shear = None
+    if source == "shear":
+        sspec = _shear_spec(a.study)
+        shear = {"apparatus": sspec.apparatus, "normal_stresses": sspec.normal_stresses}
     kw = {}
     for flag in LEVEL_FLAGS:
         name = flag[2:].replace("-", "_").removesuffix("_mm")
@@ -316,9 +430,12 @@ def _level(a, system, pairs) -> int:
                     progress=None if a.quiet else True, out_dir=a.out_dir, dt=a.dt,
                     dt_fraction=a.dt_fraction, threads=a.threads,
                     sample_interval=(spec.sample_interval if a.sample_interval is None
-                                     else a.sample_interval))
+                                     else a.sample_interval),
+                    phi_source=source, phi_se=phi_se, shear=shear)
     _print(res, a.json, ["draft_mean_n", "draft_sd_n", "vertical_mean_n", "stick_slip_n",
-                         "wedge_draft_n", "wedge_lo_n", "wedge_hi_n", "phi_deg", "delta_deg",
+                         "wedge_draft_n", "wedge_lo_n", "wedge_hi_n", "phi_source", "phi_deg",
+                         "phi_sd_deg", "heap_wedge_draft_n", "heap_wedge_lo_n",
+                         "heap_wedge_hi_n", "heap_phi_deg", "phi_equivalent_deg", "delta_deg",
                          "bulk_density", "packing_fraction", "depth_mm", "heap_height_mm",
                          "heap_slope_deg", "surface_sd_mm", "n_grains", "simulated_s",
                          "wall_s"])

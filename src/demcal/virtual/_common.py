@@ -55,6 +55,51 @@ def new_builder(system, rolling_model="standard", domain=None, **kw):
     return b
 
 
+def sample_grains(grain, seed: int, n_templates: int = 16) -> list:
+    """The grains a poured bed is made of: ``n_templates`` sizes drawn from the grain's
+    measured size distribution with ``seed`` (:meth:`demcal.grain.GrainModel.sample`),
+    or the grain itself when it has no spread."""
+    rng = np.random.default_rng(seed)
+    return grain.sample(rng, n_templates) if grain.size_sd is not None else [grain]
+
+
+def grains_to_fill(volume: float, grain, packing: float, overfill: float) -> int:
+    """Grains to pour into ``volume`` [m^3]: the volume at ``packing`` over the grain's
+    (union) volume, ``overfill`` times (the excess is struck off) [-]."""
+    return int(math.ceil(overfill * packing * volume / float(grain.union_volume())))
+
+
+def add_pour(b, system, grains, lo, hi, n_grains: int, t_fill: float, seed: int):
+    """Pour ``n_grains`` of ``grains`` (one template each) into a bed: a factory over the
+    box ``lo``..``hi`` [m] creating them at a steady rate over ``t_fill`` [s], falling at
+    0.5 m/s, seeded with ``seed``. The pour of the leveling test and the shear box."""
+    from demcal.dem.factory import BoxRegion, Factory
+
+    tids = [b.add_template(g.centres, g.radii, system.particle) for g in grains]
+    b.add_factory(Factory(BoxRegion(lo, hi), rate=n_grains / t_fill, total=n_grains,
+                          templates=tids, velocity=(0.0, 0.0, -0.5), seed=seed,
+                          interval=0.005))
+    return tids
+
+
+def add_wall_material(b, system, name: str, like: str, static_friction: float = 0.0,
+                      rolling_friction: float = 0.0, restitution: float | None = None) -> str:
+    """Add a wall material ``name`` of ``like``'s elasticity and density to the builder
+    (not to the system) and its pair with the particle: the given friction, and the
+    restitution of ``like``'s pair with the particle unless given. The leveling test's
+    frictionless side walls (friction 0) and the shear box's rough platens."""
+    from demcal.dem import Material
+
+    m = system.materials[like]
+    b.add_material(Material(name, shear_modulus=m.shear_modulus,
+                            poisson_ratio=m.poisson_ratio, density=m.density))
+    if restitution is None:
+        restitution = system.pairs[system.pair_with(like, "material")]["restitution"]
+    b.set_pair(system.particle, name, restitution=restitution,
+               static_friction=static_friction, rolling_friction=rolling_friction)
+    return name
+
+
 def described(system, grains=None, body: str | None = None) -> dict:
     """What every result says was simulated: ``particle`` (its name, sphere count, mean
     sizes, volume and mass over ``grains``; ``body``: a bench test's body shape, when it

@@ -41,7 +41,17 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from demcal.errors import InputError, check_range
-from demcal.virtual._common import Progress, described, kinetic_energy, new_builder, resolve_system
+from demcal.virtual._common import (
+    Progress,
+    add_pour,
+    add_wall_material,
+    described,
+    grains_to_fill,
+    kinetic_energy,
+    new_builder,
+    resolve_system,
+    sample_grains,
+)
 
 #: LevelApparatus fields that are lengths [m] (in mm in a study file and on the CLI)
 LENGTH_FIELDS = ("box_length", "box_width", "bed_depth", "blade_depth", "blade_height",
@@ -169,6 +179,55 @@ def apparatus_to_dict(app: LevelApparatus) -> dict:
     for k, v in asdict(app).items():
         out[f"{k}_mm" if k in LENGTH_FIELDS else k] = 1e3 * v if k in LENGTH_FIELDS else v
     return out
+
+
+PHI_SOURCES = ("heap", "shear")
+
+
+def check_phi_source(source, phi_se=None, where: str = "phi_source",
+                     where_se: str = "phi_se") -> tuple:
+    """``(kind, angle, se)`` of the wedge band's friction angle: ``"heap"`` or
+    ``"shear"`` (angle and se NaN: measured in the run), or a given angle in [5, 60]
+    deg (kind ``"given"``) with ``phi_se`` in [0, 20] deg (default 0); ``phi_se`` is
+    refused with the measured sources (theirs is measured)."""
+    if isinstance(source, str):
+        if source not in PHI_SOURCES:
+            raise InputError(where, f"expected one of {', '.join(PHI_SOURCES)} or an angle "
+                             f"[deg], got {source!r:.60}")
+        if phi_se is not None:
+            raise InputError(where_se, f"only with a given angle: the {source} source "
+                             f"measures its own")
+        return source, math.nan, math.nan
+    phi = check_range(where, source, 5.0, 60.0, finite=True)
+    se = 0.0 if phi_se is None else check_range(where_se, phi_se, 0.0, 20.0, finite=True)
+    return "given", phi, se
+
+
+def _shear_settings(shear, source, system) -> dict:
+    """run_shear's ``apparatus`` and ``normal_stresses`` from ``shear`` (a dict of those
+    two, each optional), checked against the grain; refused unless the source is the
+    shear test."""
+    if not shear:
+        shear = {}
+    if not isinstance(shear, dict):
+        raise InputError("shear", f"expected a dict of apparatus and normal_stresses, got "
+                         f"{type(shear).__name__}")
+    if source != "shear":
+        if shear:
+            raise InputError("shear", "only with phi_source = \"shear\"")
+        return {}
+    from demcal.virtual import shear as sh
+
+    unknown = sorted(set(shear) - {"apparatus", "normal_stresses"})
+    if unknown:
+        raise InputError(f"shear.{unknown[0]}", "unknown; valid: apparatus, normal_stresses")
+    app = shear.get("apparatus")
+    app = sh.apparatus_from_dict(app, "shear.apparatus") if isinstance(app, dict) else (
+        app or sh.ShearApparatus()).checked("shear.apparatus.")
+    sh.check_grain(app, system.grain, "shear.apparatus")
+    system.pair_with(app.lid_material, "shear.apparatus.lid_material")
+    return {"apparatus": app, "normal_stresses": sh.check_normal_stresses(
+        shear.get("normal_stresses", sh.NORMAL_STRESSES), "shear.normal_stresses")}
 
 
 def check_grain(app: LevelApparatus, grain, where: str = "level") -> None:
@@ -323,15 +382,20 @@ class LevelResult:
     (:func:`core_region`); ``surface_mm``: the bed's mean surface height before the
     pass, ``depth_mm`` the blade's actual depth below it; ``heap_*``: :class:`Heap` at
     the end; ``surface_sd_mm``/``surface_behind_mm``: SD and mean of the surface
-    columns' heights behind the blade at the end; ``phi_deg``/``phi_sd_deg``: the
-    heap's front slope at rest after the pass (the blade stopped for ``REST_S``), mean
-    and SD over ``N_STRIPS`` strips across the width, taken as the internal friction
-    angle; ``delta_deg``: atan of the grain-blade sliding friction;
+    columns' heights behind the blade at the end; ``heap_phi_deg``/``heap_phi_sd_deg``:
+    the heap's front slope at rest after the pass (the blade stopped for ``REST_S``),
+    mean and SD over ``N_STRIPS`` strips across the width; ``phi_deg``/``phi_sd_deg``:
+    the internal friction angle the wedge is computed at, from ``phi_source``
+    (:func:`check_phi_source`: the heap's slope and its SD, the direct shear test's
+    peak angle and its standard error, with that test's summary in ``shear``, or a
+    given angle); ``delta_deg``: atan of the grain-blade sliding friction;
     ``wedge_draft_n`` and ``wedge_lo_n``/``wedge_hi_n``: the passive-wedge draft over
     the steady part (mean over the samples, each with its own heap as surcharge) at phi
-    and at phi -/+ its SD; ``n_grains``: grains in the box at the end, ``n_poured``: the
-    grains poured (the strike-off removed the rest); ``trace``: per sample ``t``,
-    ``travel_mm``, ``draft_n``, ``vertical_n``, ``wedge_n`` and ``heap_mm``.
+    and at phi -/+ its SD or SE; ``heap_wedge_*``: the same at the heap's slope (-/+
+    its SD), whatever the source; ``n_grains``: grains in the box at the end,
+    ``n_poured``: the grains poured (the strike-off removed the rest); ``trace``: per
+    sample ``t``, ``travel_mm``, ``draft_n``, ``vertical_n``, ``wedge_n`` and
+    ``heap_mm``.
     """
 
     draft_mean_n: float
@@ -354,6 +418,11 @@ class LevelResult:
     wedge_draft_n: float
     wedge_lo_n: float
     wedge_hi_n: float
+    heap_phi_deg: float
+    heap_phi_sd_deg: float
+    heap_wedge_draft_n: float
+    heap_wedge_lo_n: float
+    heap_wedge_hi_n: float
     n_grains: int
     n_poured: int
     simulated_s: float
@@ -367,6 +436,8 @@ class LevelResult:
     speed: float = 0.0
     shear_modulus: float = float("nan")
     unit_weight: float = float("nan")
+    phi_source: str = "heap"
+    shear: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
     apparatus: dict = field(default_factory=dict)
     pairs: dict = field(default_factory=dict)
@@ -396,9 +467,8 @@ def grains_for_bed(app: LevelApparatus, grain) -> int:
     """Grains to pour for the bed [-]: its volume at a packing of :data:`PACKING_GUESS`
     over the grain's (nominal) volume, :data:`OVERFILL` times (the excess is struck
     off)."""
-    vol = float(grain.union_volume())
-    return int(math.ceil(OVERFILL * PACKING_GUESS * app.box_length * app.box_width
-                         * app.bed_depth / vol))
+    return grains_to_fill(app.box_length * app.box_width * app.bed_depth, grain,
+                          PACKING_GUESS, OVERFILL)
 
 
 def build_level_model(system, app: LevelApparatus, seed=0, n_grains=None, n_templates=16,
@@ -406,12 +476,10 @@ def build_level_model(system, app: LevelApparatus, seed=0, n_grains=None, n_temp
     """The leveling test's model: ``(model, grains, n_poured, t_strike, t_pass,
     blade_group)``. ``system`` resolved (:func:`resolve_system`); the side walls'
     frictionless material is added here when asked for."""
-    from demcal.dem import Material, walls
-    from demcal.dem.factory import BoxRegion, Factory
+    from demcal.dem import walls
 
     grain = system.grain
-    rng = np.random.default_rng(seed)
-    grains = grain.sample(rng, n_templates) if grain.size_sd is not None else [grain]
+    grains = sample_grains(grain, seed, n_templates)
     need = grains_for_bed(app, grain)
     if n_grains is None:
         n_grains = need
@@ -427,16 +495,11 @@ def build_level_model(system, app: LevelApparatus, seed=0, n_grains=None, n_temp
     domain = ((-0.02, -0.5 * W - 0.02, -0.02), (L + 0.02, 0.5 * W + 0.02,
                                                 top + app.blade_height + 0.05))
     b = new_builder(system, rolling_model=rolling_model, domain=domain, on_leave="remove")
-    tids = [b.add_template(g.centres, g.radii, system.particle) for g in grains]
+    region = ((0.0, -0.5 * W, app.bed_depth + glen), (L, 0.5 * W, top))
+    add_pour(b, system, grains, *region, n_grains, POUR_S, seed)
     side = app.blade_material
     if app.side_walls == "frictionless":
-        m = system.materials[app.blade_material]
-        b.add_material(Material(SIDE_MATERIAL, shear_modulus=m.shear_modulus,
-                                poisson_ratio=m.poisson_ratio, density=m.density))
-        e = system.pairs[system.pair_with(app.blade_material, "blade_material")]["restitution"]
-        b.set_pair(system.particle, SIDE_MATERIAL, restitution=e, static_friction=0.0,
-                   rolling_friction=0.0)
-        side = SIDE_MATERIAL
+        side = add_wall_material(b, system, SIDE_MATERIAL, app.blade_material)
     a = math.radians(app.rake_angle_deg)
     # the blade: a plate across the width; its face normal points into the bed ahead
     # (sin a, 0, cos a), its up-slope axis (-cos a, 0, sin a) from the lower edge
@@ -457,9 +520,6 @@ def build_level_model(system, app: LevelApparatus, seed=0, n_grains=None, n_temp
     b.add_wall(walls.Plane((L, 0.0, 0.0), (-1.0, 0.0, 0.0)), material=side)
     b.add_wall(walls.Plane((0.0, -0.5 * W, 0.0), (0.0, 1.0, 0.0)), material=side)
     b.add_wall(walls.Plane((0.0, 0.5 * W, 0.0), (0.0, -1.0, 0.0)), material=side)
-    region = BoxRegion((0.0, -0.5 * W, app.bed_depth + glen), (L, 0.5 * W, top))
-    b.add_factory(Factory(region, rate=n_grains / t_fill, total=n_grains, templates=tids,
-                          velocity=(0.0, 0.0, -0.5), seed=seed, interval=0.005))
     return b.finalize(), grains, n_grains, t_strike, t_pass, blade
 
 
@@ -469,7 +529,8 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
               dt: float | None = None, dt_fraction: float | None = None,
               threads: int | None = None, n_templates: int = 16,
               rolling_model: str = "standard", sample_interval: float = 0.005,
-              state_file: str | None = None) -> LevelResult:
+              state_file: str | None = None, phi_source="heap", phi_se: float | None = None,
+              shear: dict | None = None) -> LevelResult:
     """Run the virtual leveling test (module docstring).
 
     Parameters
@@ -494,6 +555,17 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         Time step [s], or as a fraction of the Rayleigh step (default 0.2).
     sample_interval : float
         The force's averaging and the surface's recording interval [s].
+    phi_source : "heap", "shear" or float
+        The internal friction angle of the wedge's band (:func:`check_phi_source`):
+        the heap's slope at rest after the pass (-/+ its SD over the strips), the peak
+        angle of the direct shear test on the same system (:func:`demcal.virtual.shear.
+        run_shear`, -/+ its standard error; run after the pass, the same seed), or a
+        given angle [deg] (-/+ ``phi_se``, default 0). The heap's band is reported
+        whatever the source.
+    shear : dict, optional
+        The shear test's settings for ``phi_source = "shear"``: ``apparatus`` (a
+        ShearApparatus or a ``[shear]`` table, lengths in mm) and ``normal_stresses``
+        [Pa] (default :data:`demcal.virtual.shear.NORMAL_STRESSES`).
     """
     from demcal.dem import Simulation
     from demcal.dem.probes import WallForceRecorder
@@ -504,7 +576,9 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
     if plate is not None:
         app = replace(app, blade_material=plate).checked()
     sample_interval = check_range("sample_interval", sample_interval, 1e-4, 0.1)
+    source, phi_given, phi_se = check_phi_source(phi_source, phi_se)
     sys_ = resolve_system(system, shear_modulus, pairs)
+    shear_kw = _shear_settings(shear, source, sys_)
     for name, where in ((app.blade_material, "blade_material"),
                         (app.floor_material, "floor_material")):
         sys_.pair_with(name, where)
@@ -577,8 +651,27 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
     delta = math.degrees(math.atan(mu))
     gamma = rho_bulk * G
     draft_mean = float(np.mean(draft[steady])) if steady.any() else math.nan
-    wedge, phi_eq = _wedge_band(app, x_prof, profiles, t - t_pass, steady, surface0, depth,
-                                gamma, (phi, phi_sd, delta), draft_mean)
+    shear_summary = {}
+    if source == "shear":
+        from demcal.virtual.shear import run_shear
+
+        sh = run_shear(seed=seed, system=sys_, dt=dt, threads=threads,
+                       n_templates=n_templates, rolling_model=rolling_model,
+                       progress=progress, **shear_kw)
+        phi_b, se_b = sh.phi_peak_deg, sh.phi_peak_se_deg
+        shear_summary = {k: v for k, v in sh.to_dict().items() if k not in (
+            "points", "pairs", "particle", "materials", "files")}
+        shear_summary["points"] = [{k: v for k, v in p.items() if k != "trace"}
+                                   for p in sh.to_dict()["points"]]
+    elif source == "given":
+        phi_b, se_b = phi_given, phi_se
+    else:
+        phi_b, se_b = phi, phi_sd
+    band = _wedge_band(app, x_prof, profiles, t - t_pass, steady, surface0, depth, gamma,
+                       delta, draft_mean)
+    wedge = band.at(phi_b, se_b)
+    heap_wedge = band.at(phi, phi_sd)
+    phi_eq = band.equivalent_phi
     nan = math.nan  # a measure of too few samples
     result = LevelResult(
         draft_mean_n=draft_mean,
@@ -591,9 +684,13 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         heap_height_mm=1e3 * heap_end.height, heap_slope_deg=heap_end.slope_deg,
         surface_sd_mm=1e3 * float(np.std(behind, ddof=1)) if len(behind) > 1 else nan,
         surface_behind_mm=1e3 * float(np.mean(behind)) if len(behind) else nan,
-        phi_deg=phi, phi_sd_deg=phi_sd, delta_deg=delta, phi_equivalent_deg=phi_eq,
+        phi_deg=phi_b, phi_sd_deg=se_b, delta_deg=delta, phi_equivalent_deg=phi_eq,
         wedge_draft_n=_nanmean(wedge[1, steady]), wedge_lo_n=_nanmean(wedge[0, steady]),
-        wedge_hi_n=_nanmean(wedge[2, steady]),
+        wedge_hi_n=_nanmean(wedge[2, steady]), heap_phi_deg=phi, heap_phi_sd_deg=phi_sd,
+        heap_wedge_draft_n=_nanmean(heap_wedge[1, steady]),
+        heap_wedge_lo_n=_nanmean(heap_wedge[0, steady]),
+        heap_wedge_hi_n=_nanmean(heap_wedge[2, steady]),
+        phi_source=source if source != "given" else f"{phi_b:g} deg", shear=shear_summary,
         n_grains=int(sim.state.n_bodies), n_poured=int(n_poured), simulated_s=float(sim.t),
         wall_s=0.0, dt_s=float(sim.dt), kinetic_energy_j=ke_end, ke_at_strike_j=ke_strike,
         ke_at_pass_j=ke_pass, plate=app.blade_material, seed=int(seed), speed=app.speed,
@@ -601,7 +698,8 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         trace={"t": t.tolist(), "travel_mm": (1e3 * x_mid).tolist(),
                "draft_n": draft.tolist(), "vertical_n": vert.tolist(),
                "wedge_n": wedge[1].tolist(), "wedge_lo_n": wedge[0].tolist(),
-               "wedge_hi_n": wedge[2].tolist(), "steady": steady.tolist(),
+               "wedge_hi_n": wedge[2].tolist(), "heap_wedge_n": heap_wedge[1].tolist(),
+               "steady": steady.tolist(),
                "heap_mm": [1e3 * h.height for h in heaps], "heap_slope_deg": slopes.tolist()},
         apparatus=apparatus_to_dict(app),
         pairs={k: dict(v) for k, v in sys_.pairs.items()},
@@ -647,15 +745,34 @@ def _after_pass(final, app, x_prof, surface0, cell, glen):
     return heap_end, phi, phi_sd, behind[np.isfinite(behind)]
 
 
-def _wedge_band(app, x_prof, profiles, t_rel, steady, surface0, depth, gamma, angles,
-                draft_mean):
-    """``(wedge (3, n) [N], phi_eq [deg])``: the passive wedge's draft at each steady
-    sample (its own heap as surcharge, ``t_rel`` the samples' times since the pass
-    began) at phi - SD, phi, phi + SD (``angles`` = (phi, SD, delta) [deg]), and the
-    angle at which its mean over the steady part is ``draft_mean`` [N]."""
+class _WedgeBand:
+    """The passive wedge's draft at each steady sample of a pass, at any angle: ``at(phi,
+    spread)`` (3, n) [N] at phi - spread, phi, phi + spread [deg] (NaN rows for a NaN
+    angle, NaN columns outside the steady part), ``equivalent_phi`` [deg] the angle at
+    which its mean over the steady part is the measured draft."""
+
+    def __init__(self, wedge_at, n, steady, alpha_deg, delta_deg, draft_mean):
+        self.wedge_at = wedge_at
+        self.n = n
+        self.equivalent_phi = _equivalent_phi(lambda p: _nanmean(wedge_at(p)[steady]),
+                                              draft_mean, alpha_deg, delta_deg)
+
+    def at(self, phi: float, spread: float):
+        out = np.full((3, self.n), math.nan)
+        spread = spread if math.isfinite(spread) else math.nan
+        for j, p in enumerate((phi - spread, phi, phi + spread)):
+            if math.isfinite(p):
+                out[j] = self.wedge_at(p)
+        return out
+
+
+def _wedge_band(app, x_prof, profiles, t_rel, steady, surface0, depth, gamma, delta,
+                draft_mean) -> _WedgeBand:
+    """The passive wedge of a pass (:class:`_WedgeBand`): at each steady sample its own
+    heap as surcharge (``t_rel`` the samples' times since the pass began), the bed's
+    unit weight ``gamma`` [N/m^3], the blade's depth [m] and ``delta`` [deg]."""
     from demcal.virtual.wedge import passive_wedge
 
-    phi, phi_sd, delta = angles
     n = len(t_rel)
     loads = [(k, _heap_surcharge(x_prof, profiles[k], surface0,
                                  app.start + app.speed * t_rel[k], gamma))
@@ -668,13 +785,7 @@ def _wedge_band(app, x_prof, profiles, t_rel, steady, surface0, depth, gamma, an
                                    app.rake_angle_deg, app.speed, q).draft
         return out
 
-    wedge = np.full((3, n), math.nan)
-    for j, p in enumerate((phi - phi_sd, phi, phi + phi_sd)):
-        if math.isfinite(p):
-            wedge[j] = wedge_at(p)
-    phi_eq = _equivalent_phi(lambda p: _nanmean(wedge_at(p)[steady]), draft_mean,
-                             app.rake_angle_deg, delta)
-    return wedge, phi_eq
+    return _WedgeBand(wedge_at, n, steady, app.rake_angle_deg, delta, draft_mean)
 
 
 def _equivalent_phi(mean_wedge, draft: float, alpha_deg: float, delta_deg: float) -> float:

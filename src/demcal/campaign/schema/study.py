@@ -29,12 +29,14 @@ from .presets import BUILTIN_PRESETS, Preset
 from .reach import ReachSettings
 from .run import RunSettings
 from .seeds import Seeds
+from .shear import ShearSpec
 from .stages import ScreeningGroup, Stages
 from .target import Target
 from .virtual_test import VirtualTestSpec
 
 SECTIONS = {"study", "materials", "grain", "bench", "virtual_test", "target", "design",
-            "factors", "stages", "seeds", "presets", "bayes", "run", "level", "reach"}
+            "factors", "stages", "seeds", "presets", "bayes", "run", "level", "reach",
+            "shear"}
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,7 @@ class Study:
     bayes: BayesSettings | None = None  # [bayes]; None: its defaults
     run: RunSettings | None = None  # [run]; None: its defaults
     level: LevelSpec | None = None  # [level]: the leveling test; None: not given
+    shear: ShearSpec | None = None  # [shear]: the direct shear test; None: not given
     reach: ReachSettings | None = None  # [reach]; None: its defaults (diagnose only)
     #: the physical system the runs simulate (built from the sections above; the grain
     #: fitted once): :class:`demcal.system.System`
@@ -109,6 +112,7 @@ class Study:
             **({"bayes": self.bayes.to_dict()} if self.bayes is not None else {}),
             **({"run": self.run.to_dict()} if self.run is not None else {}),
             **({"level": self.level.to_dict()} if self.level is not None else {}),
+            **({"shear": self.shear.to_dict()} if self.shear is not None else {}),
             **({"reach": self.reach.to_dict()} if self.reach is not None else {}),
         }
 
@@ -161,6 +165,13 @@ class Study:
             level = LevelSpec.from_dict(d["level"])
             for attr in ("blade_material", "floor_material"):
                 system.pair_with(getattr(level.apparatus, attr), f"level.{attr}")
+        shear = None
+        if "shear" in d:
+            from demcal.virtual.shear import check_grain
+
+            shear = ShearSpec.from_dict(d["shear"])
+            system.pair_with(shear.apparatus.lid_material, "shear.lid_material")
+            check_grain(shear.apparatus, system.grain, "shear")
         return cls(
             name=string(head, "name", "study", "study"),
             title=string(head, "title", "study", "calibration study"),
@@ -182,6 +193,7 @@ class Study:
             bayes=bayes,
             run=RunSettings.from_dict(d["run"]) if "run" in d else None,
             level=level,
+            shear=shear,
             reach=ReachSettings.from_dict(d["reach"]) if "reach" in d else None,
             system=system,
         )

@@ -57,6 +57,12 @@ class VirtualTestSpec:
 
             get_test("level").check_options(opts, f"{where}.options")
             app = level.apparatus_to_dict(level.apparatus_from_dict(app, f"{where}.apparatus"))
+        elif name == "shear":  # the direct shear test: its [shear]-style apparatus (mm)
+            from demcal.campaign.tasks import get_test
+            from demcal.virtual import shear
+
+            get_test("shear").check_options(opts, f"{where}.options")
+            app = shear.apparatus_to_dict(shear.apparatus_from_dict(app, f"{where}.apparatus"))
         return cls(
             name=name,
             n_grains=integer(d, "n_grains", where, 600, lo=1, hi=100000),
