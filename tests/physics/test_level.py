@@ -17,6 +17,7 @@ import pytest
 from demcal.grain import GrainModel
 from demcal.virtual._common import resolve_system
 from demcal.virtual.level import LevelApparatus, run_level
+from demcal.virtual.shear import ShearApparatus
 
 BASE = LevelApparatus(box_length=0.12, box_width=0.021, bed_depth=0.024, blade_depth=0.012,
                       blade_height=0.04, travel=0.03, start=0.008)
@@ -26,11 +27,20 @@ def _system(diameter=3.5e-3):
     return resolve_system(None, 2e6).with_grain(GrainModel.sphere(diameter, 0.05 * diameter))
 
 
+#: the direct shear test of the same spheres (tests/physics/test_shear.py's box), one
+#: normal stress: a lid of 150 Pa and the sample's own weight, about the stresses on a
+#: 12 mm blade's wedge (gamma d = 95 Pa, times the passive coefficient)
+SHEAR = {"apparatus": ShearApparatus(box_length=0.035, box_width=0.0175, lower_depth=0.012,
+                                     upper_depth=0.012, travel=0.006),
+         "normal_stresses": [150.0]}
+
+
 @pytest.fixture(scope="module")
 def passes():
     sys_ = _system()
-    return {v: run_level(system=sys_, apparatus=replace(BASE, speed=v), threads=1, seed=0)
-            for v in (0.1, 0.05)}
+    kw = {0.1: {"phi_source": "shear", "shear": SHEAR}, 0.05: {}}
+    return {v: run_level(system=sys_, apparatus=replace(BASE, speed=v), threads=1, seed=0,
+                         **kw[v]) for v in (0.1, 0.05)}
 
 
 def test_bed_packs_between_random_loose_and_random_close_packing(passes):
@@ -45,8 +55,8 @@ def test_bed_packs_between_random_loose_and_random_close_packing(passes):
 
 def test_draft_against_the_passive_wedge(passes):
     for r in passes.values():
-        assert r.wedge_lo_n < r.wedge_draft_n < r.wedge_hi_n
-        ratio = r.draft_mean_n / r.wedge_draft_n
+        assert r.heap_wedge_lo_n < r.heap_wedge_draft_n < r.heap_wedge_hi_n
+        ratio = r.draft_mean_n / r.heap_wedge_draft_n
         # lower bound, theory: the heap at rest gives the grains' critical-state angle,
         # and a dense bed's peak friction angle is never below it (Bolton, Geotechnique
         # 36, 65, 1986), so the draft cannot be below the wedge at that angle. Upper
@@ -56,14 +66,31 @@ def test_draft_against_the_passive_wedge(passes):
         assert 1.0 <= ratio <= 3.5, ratio
         # the friction angle that reproduces the draft lies between the heap's angle and
         # the largest a dense sand shows at low stress (about 50 deg, Bolton 1986)
-        assert r.phi_deg <= r.phi_equivalent_deg <= 50.0
+        assert r.heap_phi_deg <= r.phi_equivalent_deg <= 50.0
+    assert passes[0.05].phi_source == "heap" and passes[0.05].phi_deg == passes[0.05].heap_phi_deg
+
+
+def test_draft_lies_below_the_wedge_at_the_shear_tests_peak_angle(passes):
+    r = passes[0.1]
+    assert r.phi_source == "shear" and r.shear["points"][0]["normal_stress_pa"] == 150.0
+    # the planar wedge is a collapse mechanism: at the material's peak strength its force
+    # bounds the passive force from above (the upper-bound theorem of limit analysis, for
+    # a non-associated material too: Drescher & Detournay, Geotechnique 43, 443, 1993),
+    # and the heap's angle bounds it from below (test above). Measured on this bed: peak
+    # 51.4 deg (critical 41.0) at 253 Pa on the plane, the wedge there 1.15 N against a
+    # draft of 0.199 N (0.17 x), the heap's wedge 0.103 N; the equivalent angle 32.9 deg.
+    # One normal stress gives no standard error: the band is its line alone
+    assert r.phi_deg > r.heap_phi_deg + 10.0
+    assert math.isnan(r.phi_sd_deg) and math.isnan(r.wedge_lo_n)
+    assert r.heap_wedge_draft_n <= r.draft_mean_n <= r.wedge_draft_n, r
+    assert r.heap_phi_deg <= r.phi_equivalent_deg <= r.phi_deg
 
 
 def test_heap_height_follows_the_mass_balance(passes):
     r = passes[0.1]
     # leveling_notes.md: a 2-D heap of the pushed grains, h = sqrt(2 d x tan theta),
     # theta its slope; measured within 4.5 % on this bed (seeds 0 and 1); 15 % allowed
-    h = math.sqrt(2.0 * r.depth_mm * 30.0 * math.tan(math.radians(r.phi_deg)))
+    h = math.sqrt(2.0 * r.depth_mm * 30.0 * math.tan(math.radians(r.heap_phi_deg)))
     assert r.heap_height_mm == pytest.approx(h, rel=0.15)
     # behind the blade the surface lies near the blade's edge (12 mm below 24 mm), far
     # below the surface before the pass; its SD is about a grain radius (measured 2.1 mm)
@@ -92,8 +119,8 @@ def test_deeper_blade_draft_approaches_the_wedge_and_grows_with_depth():
                    threads=1)
     r2 = run_level(system=sys_, apparatus=replace(box, blade_depth=0.024, travel=0.06),
                    threads=1)
-    shallow = r1.draft_mean_n / r1.wedge_draft_n
-    deep = r2.draft_mean_n / r2.wedge_draft_n
+    shallow = r1.draft_mean_n / r1.heap_wedge_draft_n
+    deep = r2.draft_mean_n / r2.heap_wedge_draft_n
     # the deeper blade draws closer to the wedge: measured 1.36 x (0.618 N against
     # 0.455 N) at 6.6 diameters, 2.09 x at 3.2 (benchmarks/level_theory.py, its
     # docstring's second command); 1 from theory (the heap's angle is a lower bound of
