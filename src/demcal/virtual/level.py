@@ -855,9 +855,12 @@ def _write_outputs(result: LevelResult, app, before, final, out_dir, cell):
     lo = np.asarray(tr["wedge_lo_n"], float)
     hi = np.asarray(tr["wedge_hi_n"], float)
     ax.fill_between(x, lo, hi, where=np.isfinite(lo) & np.isfinite(hi), color="C1", alpha=0.3,
-                    label=f"passive wedge, phi = {result.phi_deg:.1f} +- "
-                          f"{result.phi_sd_deg:.1f} deg")
+                    label=f"passive wedge ({result.phi_source}), phi = {result.phi_deg:.1f} "
+                          f"+- {result.phi_sd_deg:.1f} deg")
     ax.plot(x, tr["wedge_n"], color="C1", lw=1.0)
+    if result.phi_source != "heap":  # the heap's wedge beside it: the lower bound
+        ax.plot(x, tr["heap_wedge_n"], color="C3", lw=1.0, ls="--",
+                label=f"passive wedge at the heap's {result.heap_phi_deg:.1f} deg")
     if steady.any():
         ax.axvspan(x[steady][0], x[steady][-1], color="0.9", zorder=0, label="steady part")
     ax.set_xlabel("blade travel [mm]")

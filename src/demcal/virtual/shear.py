@@ -293,7 +293,9 @@ class ShearPoint:
 
     ``normal_stress_pa``: the lid's load N / A0; ``sigma_peak_pa``/``tau_peak_pa``: the
     stresses on the plane at the peak of the ratio; ``ratio_peak``/``phi_peak_deg``:
-    the peak stress ratio and its angle; ``ratio_critical``/``phi_critical_deg`` (and
+    the peak stress ratio and its angle, ``u_peak_mm`` the displacement it was reached
+    at (a sample with no distinct peak reaches its maximum late, in the critical-state
+    window); ``ratio_critical``/``phi_critical_deg`` (and
     ``ratio_critical_sd``): over the last third of the travel, with ``sigma_critical_pa``
     and ``tau_critical_pa``; ``dilation_mm``: the lid's rise from the start of the shear
     to its end; ``packing_fraction``/``bulk_density``: of the sample under the lid before
@@ -307,6 +309,7 @@ class ShearPoint:
     tau_peak_pa: float
     ratio_peak: float
     phi_peak_deg: float
+    u_peak_mm: float
     sigma_critical_pa: float
     tau_critical_pa: float
     ratio_critical: float
@@ -544,6 +547,7 @@ def run_shear_point(normal_stress: float, seed: int = 0, pairs: dict | None = No
         normal_stress_pa=sigma0, sigma_peak_pa=float(sigma[k]) if k >= 0 else math.nan,
         tau_peak_pa=float(peak * sigma[k]) if k >= 0 else math.nan, ratio_peak=peak,
         phi_peak_deg=math.degrees(math.atan(peak)),
+        u_peak_mm=1e3 * float(u[k]) if k >= 0 else math.nan,
         sigma_critical_pa=float(sigma[late].mean()),
         tau_critical_pa=float(tau[late].mean()), ratio_critical=crit,
         ratio_critical_sd=crit_sd, phi_critical_deg=math.degrees(math.atan(crit)),
