@@ -337,7 +337,9 @@ class ShearResult:
     stress), the Mohr-Coulomb fits to the peaks (``peak``) and to the critical states
     (``critical``), ``phi_peak_deg``/``phi_peak_se_deg`` and ``phi_critical_deg``/
     ``phi_critical_se_deg`` (the fits through the origin), the apparatus and the system
-    simulated."""
+    simulated; ``n_grains``, ``dt_s`` (the first test's), ``simulated_s`` (the tests'
+    sum) and ``kinetic_energy_j`` (the largest at a test's end), for a campaign's check
+    of a run gone wrong."""
 
     phi_peak_deg: float
     phi_peak_se_deg: float
@@ -347,6 +349,10 @@ class ShearResult:
     critical: dict
     points: list
     wall_s: float
+    n_grains: int = 0
+    simulated_s: float = 0.0
+    dt_s: float = float("nan")
+    kinetic_energy_j: float = float("nan")
     plate: str = "steel"
     seed: int = 0
     shear_modulus: float = float("nan")
@@ -614,9 +620,9 @@ def run_shear(normal_stresses=NORMAL_STRESSES, seed: int = 0, pairs: dict | None
     if n_grains is not None:
         need = grains_to_fill(app.box_length * app.box_width * app.fill, sys_.grain,
                               PACKING_GUESS, OVERFILL)
-        if int(n_grains) != need:
+        if int(n_grains) != need:  # a campaign passes its [virtual_test] n_grains
             raise InputError("n_grains", f"the shear box pours {need} grains for its "
-                             f"volume; give none")
+                             f"volume, got {n_grains}: give none, or {need}")
     wall0 = time.perf_counter()
     points = [run_shear_point(s, seed=seed, system=sys_, apparatus=app, progress=progress,
                               dt=dt, threads=threads, n_templates=n_templates,
@@ -629,7 +635,10 @@ def run_shear(normal_stresses=NORMAL_STRESSES, seed: int = 0, pairs: dict | None
         phi_peak_deg=peak.phi_deg, phi_peak_se_deg=peak.phi_se_deg,
         phi_critical_deg=crit.phi_deg, phi_critical_se_deg=crit.phi_se_deg,
         peak=peak.to_dict(), critical=crit.to_dict(), points=[p.to_dict() for p in points],
-        wall_s=time.perf_counter() - wall0, plate=app.lid_material, seed=int(seed),
+        wall_s=time.perf_counter() - wall0, n_grains=points[0].n_grains,
+        simulated_s=float(sum(p.simulated_s for p in points)), dt_s=points[0].dt_s,
+        kinetic_energy_j=max(p.kinetic_energy_j for p in points),
+        plate=app.lid_material, seed=int(seed),
         shear_modulus=sys_.particle_material.shear_modulus,
         apparatus=apparatus_to_dict(app), pairs={k: dict(v) for k, v in sys_.pairs.items()},
         **described(sys_, grains))
