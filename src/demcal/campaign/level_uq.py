@@ -74,15 +74,9 @@ def level_study(study):
     spec = study.level or LevelSpec()
     sm = spec.shear_modulus if spec.shear_modulus is not None else \
         study.virtual_test.shear_modulus
+    # the band's angle is left at the run's default (the heap's): the draft is the only
+    # response here, and "shear" would add three shear tests (about 6 min) to every run
     opts = {"sample_interval": spec.sample_interval}
-    if spec.phi_source != "heap":  # the band's angle (the heap's is the run's default)
-        opts["phi_source"] = spec.phi_source
-        if spec.phi_se is not None:
-            opts["phi_se"] = spec.phi_se
-        if spec.phi_source == "shear":
-            from .schema.shear import ShearSpec
-
-            opts["shear"] = (study.shear or ShearSpec()).settings()
     vt = VirtualTestSpec(name="level", n_grains=grains_for_bed(spec.apparatus, study.system.grain),
                          shear_modulus=sm, options=opts,
                          apparatus=apparatus_to_dict(spec.apparatus))
