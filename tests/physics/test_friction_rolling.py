@@ -95,3 +95,35 @@ def test_no_creep_on_incline_below_rolling_threshold(model):
     drift = np.linalg.norm(sim.state.body_pos - p0, axis=1)
     assert drift[0] < 1e-8, f"sphere drifted {drift[0]:.3g} m"
     assert drift[1] < 1e-8, f"grain drifted {drift[1]:.3g} m"
+
+
+@pytest.mark.parametrize("model", ["standard", "epsd"])
+def test_a_tumbling_grain_does_not_depend_on_the_neighbour_list_skin(model):
+    """The lists are exact whatever the skin, so the trajectory is too (to rounding: the
+    slots' order changes the sums' order). A 7-sphere grain thrown flat along a steel
+    plate with back-spin slides and tumbles: its sphere-wall contacts open and close,
+    with steps where a contact starts within the step before the overlap. epsd once kept
+    the rolling spring it accumulated in such a step in a slot marked not touching;
+    nothing cleared it, so a contact that closed again inherited it until the next list
+    build, and the result moved with the skin (1e-3 relative in the angular momentum
+    here)."""
+    from demcal.dem.reference import GRAIN_CENTRES, GRAIN_RADII
+
+    def run(skin):
+        b = builder(model, e=0.5, mu=0.5, mu_r=0.1, gravity=(0, 0, -9.81))
+        g = b.add_template(GRAIN_CENTRES, GRAIN_RADII, "wheat")
+        b.add_wall(walls.RectPlate((0, 0, 0), (0, 0, 1), (1, 0, 0), (0.05, 0.05)),
+                   material="steel")
+        c, s = math.cos(math.radians(15)), math.sin(math.radians(15))
+        b.add_body(g, (0, 0, 1.42e-3), quat=(c, 0, 0, s), velocity=(0.25, 0.02, -0.05),
+                   omega=(5, -60, 3))
+        sim = Simulation(b.finalize(), skin=skin, threads=1)
+        sim.run(6000 * sim.dt)
+        return sim.state
+
+    ref = run(None)
+    for skin in (0.3e-3, 1.0e-3):
+        st = run(skin)
+        for what in ("body_pos", "body_vel", "body_angmom"):
+            a, b = getattr(st, what), getattr(ref, what)
+            assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), (what, skin)

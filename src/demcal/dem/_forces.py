@@ -174,9 +174,13 @@ def pair_contact(normal, rolling, own, sums, ovmax, k, c, spheres, bodies, table
         rolling, fn, s_n, tables.mu_r[mi, mj], r_eff, nx, ny, nz, wix - wjx, wiy - wjy,
         wiz - wjz, ii * ij / (ii + ij), math.sqrt(cix * cix + ciy * ciy + ciz * ciz),
         math.sqrt(ex * ex + ey * ey + ez * ez), hist[k, 3], hist[k, 4], hist[k, 5], dt)
-    hist[k, 3] = ax
-    hist[k, 4] = ay
-    hist[k, 5] = az
+    if touching:
+        # a contact that starts within the step (no overlap yet) keeps no rolling
+        # spring: nothing would clear it if the gap opened again (the slot is not
+        # touching), and a later contact would inherit it only until the next build
+        hist[k, 3] = ax
+        hist[k, 4] = ay
+        hist[k, 5] = az
     rix += px
     riy += py
     riz += pz
@@ -256,9 +260,10 @@ def wall_contact(normal, rolling, own, sums, ovmax, k, c, bodies, walls, tables,
         wiy - g_omega[g, 1], wiz - g_omega[g, 2], bodies.body_imin[bi] + m_eff * li * li,
         math.sqrt(cix * cix + ciy * ciy + ciz * ciz), 0.0, whist[k, 3], whist[k, 4],
         whist[k, 5], dt)
-    whist[k, 3] = ax
-    whist[k, 4] = ay
-    whist[k, 5] = az
+    if touching:  # as in pair_contact: no rolling spring before the overlap
+        whist[k, 3] = ax
+        whist[k, 4] = ay
+        whist[k, 5] = az
     rix += px
     riy += py
     riz += pz
