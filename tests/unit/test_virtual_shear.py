@@ -114,10 +114,11 @@ def test_shipped_study_has_a_shear_section_and_the_level_band_uses_it():
     s = load_study(None)
     assert s.shear is not None and "shear" in s.to_dict()
     assert s.level.phi_source == "shear"
+    # level-uq's runs leave the band at the heap's angle: the draft is their response,
+    # and three shear tests would add about 6 min to each
     study, _ = level_study(s)
     opts = study.virtual_test.options
-    assert opts["phi_source"] == "shear"
-    assert opts["shear"]["normal_stresses"] == list(s.shear.normal_stresses)
+    assert "phi_source" not in opts and "shear" not in opts
 
 
 def test_the_box_walls_and_their_friction():

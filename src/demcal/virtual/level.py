@@ -568,7 +568,6 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         [Pa] (default :data:`demcal.virtual.shear.NORMAL_STRESSES`).
     """
     from demcal.dem import Simulation
-    from demcal.dem.probes import WallForceRecorder
 
     if isinstance(apparatus, dict):
         apparatus = apparatus_from_dict(apparatus)
@@ -604,34 +603,10 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
     sim.remove_bodies(np.flatnonzero(st.body_pos[:, 2] > app.bed_depth))
     advance(t_pass)
     ke_pass = kinetic_energy(sim)
-    before = {k: np.array(getattr(sim.state, k)) for k in ("sphere_pos", "sphere_radius",
-                                                           "body_pos", "body_mass")}
-    # the height map's pitch: below the smallest sphere radius (surface_grid)
-    cell = 0.9 * float(np.min(sys_.grain.radii))
-    x_prof, z_prof = surface_profile(before["sphere_pos"], before["sphere_radius"], app, cell)
-    ahead0 = (x_prof > app.start + glen) & np.isfinite(z_prof)
-    surface0 = float(np.mean(z_prof[ahead0]))
-    depth = surface0 - app.blade_edge_z
-    lo, hi = core_region(app, glen, surface0)
-    rho_bulk = bulk_density(before["body_pos"], before["body_mass"], lo, hi)
+    before, cell, x_prof, surface0, depth, rho_bulk = _bed_before(sim, app, sys_, glen)
     packing = rho_bulk / sys_.particle_material.density
-
-    rec = WallForceRecorder([blade])
-    profiles = []
-    passing = [True]  # the sampler records during the pass only
-
-    def sample(s):
-        if passing[0]:
-            rec(s)
-            profiles.append(surface_profile(s.state.sphere_pos, s.state.sphere_radius, app,
-                                            cell)[1])
-
-    sim.attach(sample, every=sample_interval, at_start=True)
-    advance(t_pass + app.travel / app.speed)
-    passing[0] = False
-    profiles = np.array(profiles[1:])  # the first call only started the first interval
-    t = rec.times
-    f = rec.forces[:, 0, :]
+    t, f, profiles = _record_pass(sim, app, blade, cell, sample_interval,
+                                  lambda: advance(t_pass + app.travel / app.speed))
     # the blade's position at the middle of each interval (the force is its mean)
     x_mid = app.speed * np.clip(t - 0.5 * sample_interval - t_pass, 0.0, None)
     draft = -f[:, 0]  # the grains push the blade back, along -x
@@ -651,22 +626,10 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
     delta = math.degrees(math.atan(mu))
     gamma = rho_bulk * G
     draft_mean = float(np.mean(draft[steady])) if steady.any() else math.nan
-    shear_summary = {}
-    if source == "shear":
-        from demcal.virtual.shear import run_shear
-
-        sh = run_shear(seed=seed, system=sys_, dt=dt, threads=threads,
-                       n_templates=n_templates, rolling_model=rolling_model,
-                       progress=progress, **shear_kw)
-        phi_b, se_b = sh.phi_peak_deg, sh.phi_peak_se_deg
-        shear_summary = {k: v for k, v in sh.to_dict().items() if k not in (
-            "points", "pairs", "particle", "materials", "files")}
-        shear_summary["points"] = [{k: v for k, v in p.items() if k != "trace"}
-                                   for p in sh.to_dict()["points"]]
-    elif source == "given":
-        phi_b, se_b = phi_given, phi_se
-    else:
-        phi_b, se_b = phi, phi_sd
+    phi_b, se_b, shear_summary = _band_angle(
+        source, (phi_given, phi_se), (phi, phi_sd), shear_kw,
+        dict(seed=seed, system=sys_, dt=dt, threads=threads, n_templates=n_templates,
+             rolling_model=rolling_model, progress=progress))
     band = _wedge_band(app, x_prof, profiles, t - t_pass, steady, surface0, depth, gamma,
                        delta, draft_mean)
     wedge = band.at(phi_b, se_b)
@@ -695,12 +658,7 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         wall_s=0.0, dt_s=float(sim.dt), kinetic_energy_j=ke_end, ke_at_strike_j=ke_strike,
         ke_at_pass_j=ke_pass, plate=app.blade_material, seed=int(seed), speed=app.speed,
         shear_modulus=sys_.particle_material.shear_modulus, unit_weight=gamma,
-        trace={"t": t.tolist(), "travel_mm": (1e3 * x_mid).tolist(),
-               "draft_n": draft.tolist(), "vertical_n": vert.tolist(),
-               "wedge_n": wedge[1].tolist(), "wedge_lo_n": wedge[0].tolist(),
-               "wedge_hi_n": wedge[2].tolist(), "heap_wedge_n": heap_wedge[1].tolist(),
-               "steady": steady.tolist(),
-               "heap_mm": [1e3 * h.height for h in heaps], "heap_slope_deg": slopes.tolist()},
+        trace=_trace(t, x_mid, draft, vert, wedge, heap_wedge, steady, heaps, slopes),
         apparatus=apparatus_to_dict(app),
         pairs={k: dict(v) for k, v in sys_.pairs.items()},
         **described(sys_, grains),
@@ -710,6 +668,74 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
     prog({"t": sim.t, "n_bodies": sim.state.n_bodies, "kinetic": ke_end,
           "note": f"draft {result.draft_mean_n:.3g} N"}, force=True)
     return result
+
+
+def _bed_before(sim, app, system, glen):
+    """The struck-off bed before the pass: its spheres and bodies, the height map's pitch
+    [m] (below the smallest sphere radius: ``surface_grid``), the profile's x [m], the
+    mean surface ahead of the blade [m], the blade's depth below it [m] and the core's
+    bulk density [kg/m^3]."""
+    before = {k: np.array(getattr(sim.state, k)) for k in ("sphere_pos", "sphere_radius",
+                                                           "body_pos", "body_mass")}
+    cell = 0.9 * float(np.min(system.grain.radii))
+    x_prof, z_prof = surface_profile(before["sphere_pos"], before["sphere_radius"], app, cell)
+    ahead0 = (x_prof > app.start + glen) & np.isfinite(z_prof)
+    surface0 = float(np.mean(z_prof[ahead0]))
+    lo, hi = core_region(app, glen, surface0)
+    rho_bulk = bulk_density(before["body_pos"], before["body_mass"], lo, hi)
+    return before, cell, x_prof, surface0, surface0 - app.blade_edge_z, rho_bulk
+
+
+def _record_pass(sim, app, blade, cell, sample_interval, run_pass):
+    """Run the pass (``run_pass()``) recording the mean force on the blade and the
+    surface profile over each ``sample_interval``: (interval ends [s], forces (n, 3)
+    [N], profiles (n, nx) [m])."""
+    from demcal.dem.probes import WallForceRecorder
+
+    rec = WallForceRecorder([blade])
+    profiles = []
+    passing = [True]  # the sampler records during the pass only
+
+    def sample(s):
+        if passing[0]:
+            rec(s)
+            profiles.append(surface_profile(s.state.sphere_pos, s.state.sphere_radius, app,
+                                            cell)[1])
+
+    sim.attach(sample, every=sample_interval, at_start=True)
+    run_pass()
+    passing[0] = False
+    # the first call only started the first interval
+    return rec.times, rec.forces[:, 0, :], np.array(profiles[1:])
+
+
+def _band_angle(source, given, heap, shear_kw, run_kw):
+    """(phi, its SD or SE [deg], the shear test's summary) of the wedge band: the direct
+    shear test's peak angle (run now on the same system and seed), a ``given`` (angle,
+    se), or the ``heap``'s (slope, SD over the strips)."""
+    if source == "shear":
+        from demcal.virtual.shear import run_shear
+
+        sh = run_shear(**run_kw, **shear_kw)
+        d = sh.to_dict()
+        summary = {k: v for k, v in d.items() if k not in (
+            "points", "pairs", "particle", "materials", "files")}
+        summary["points"] = [{k: v for k, v in p.items() if k != "trace"}
+                             for p in d["points"]]
+        return sh.phi_peak_deg, sh.phi_peak_se_deg, summary
+    if source == "given":
+        return given[0], given[1], {}
+    return heap[0], heap[1], {}
+
+
+def _trace(t, x_mid, draft, vert, wedge, heap_wedge, steady, heaps, slopes) -> dict:
+    """The force trace of :class:`LevelResult` (lists, for JSON)."""
+    return {"t": t.tolist(), "travel_mm": (1e3 * x_mid).tolist(),
+            "draft_n": draft.tolist(), "vertical_n": vert.tolist(),
+            "wedge_n": wedge[1].tolist(), "wedge_lo_n": wedge[0].tolist(),
+            "wedge_hi_n": wedge[2].tolist(), "heap_wedge_n": heap_wedge[1].tolist(),
+            "steady": steady.tolist(),
+            "heap_mm": [1e3 * h.height for h in heaps], "heap_slope_deg": slopes.tolist()}
 
 
 def _save(result, app, before, final, state_file, out_dir, cell):

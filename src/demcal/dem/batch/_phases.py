@@ -48,6 +48,7 @@ from demcal.dem._arrays import (
     STATUS_WALL_OVERFLOW,
     Params,
 )
+from demcal.dem._chunk import _two_largest
 from demcal.dem._integrate import advance_body, speed2_bound
 from demcal.dem._search import _cell_hash, _find_history
 from demcal.dem._walls import advance_wall_poses, group_speed_bound, wall_distance
@@ -129,18 +130,7 @@ def control_phase(t, stride, rep, params, bodies):
             rep.active[r] = 0
             rep.status[r] = STATUS_STOP_TIME
             continue
-        d1 = 0.0
-        d2 = 0.0
-        for b in range(rep.body_first[r], rep.body_first[r + 1]):
-            v = bodies.body_disp2[b]
-            if v > d2:
-                if v > d1:
-                    d2 = d1
-                    d1 = v
-                else:
-                    d2 = v
-        d1 = math.sqrt(d1)
-        d2 = math.sqrt(d2)
+        d1, d2 = _two_largest(bodies.body_disp2[rep.body_first[r]:rep.body_first[r + 1]])
         w_ahead = 0.5 * dt * rep.w_top[r]
         bound = d1 + max(d2, rep.wall_disp[r] + w_ahead)
         near = dt * (rep.v_top[r] + rep.w_top[r])
