@@ -5,10 +5,9 @@
   runs: the cooperative grid with its barriers, the cell sort's atomics, sixteen threads
   striding over the spheres. Two replicas against the CPU engine, 150 steps with a pair
   and a wall contact opening and closing.
-- Where NVVM is installed (``pip install demcal[gpu]``; ``-m slow``), the kernel compiles
-  to PTX for
-  an H100 (sm_90): the laws, contact helpers and integrator the CPU engine compiles
-  are accepted by the CUDA target as they stand.
+- Where NVVM and NVRTC are installed (``pip install demcal[gpu]``; ``-m slow``), the
+  kernel compiles to PTX for an H100 (sm_90): the laws, contact helpers and integrator
+  the CPU engine compiles are accepted by the CUDA target as they stand.
 """
 
 import importlib.util
@@ -41,20 +40,24 @@ def test_the_cuda_kernel_under_the_simulator_matches_the_cpu_engine():
     assert r["replicas_differ"] > 1e-3  # each replica had its own pair values
 
 
-def _nvvm():
+def _ptx_toolchain():
+    """NVVM and NVRTC both loadable (numba-cuda needs the two to build the kernel: a
+    machine with a system NVVM but no NVRTC cannot)."""
     if importlib.util.find_spec("numba_cuda") is None:
         return False
     try:
-        from numba.cuda.cudadrv import nvvm
+        from cuda.pathfinder import load_nvidia_dynamic_lib
 
-        nvvm.NVVM()
+        for lib in ("nvvm", "nvrtc"):
+            load_nvidia_dynamic_lib(lib)
         return True
-    except Exception:  # noqa: BLE001 - any failure to load NVVM means: skip
+    except Exception:  # noqa: BLE001 - any failure to load them means: skip
         return False
 
 
 @pytest.mark.slow  # about a minute of NVVM
-@pytest.mark.skipif(not _nvvm(), reason="NVVM is not installed (pip install 'demcal[gpu]')")
+@pytest.mark.skipif(not _ptx_toolchain(),
+                    reason="NVVM and NVRTC are not installed (pip install 'demcal[gpu]')")
 def test_the_kernel_compiles_to_ptx_for_an_h100():
     sys.path.insert(0, str(HERE))
     import test_batch as T
