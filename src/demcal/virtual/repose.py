@@ -386,8 +386,9 @@ def check_outlet(geo: FunnelGeometry, grain, where: str = "outlet_diameter") -> 
     if geo.outlet_diameter < need:
         raise InputError(where, f"{1e3 * geo.outlet_diameter:g} mm is outside the accepted "
                          f"range [{1e3 * need:.1f}, 500] mm for this grain: its widest grains "
-                         f"are {1e3 * width:.2f} mm wide (width {1e3 * mean:g} mm + 3 x SD "
-                         f"{1e3 * sd:g} mm), and an outlet under {OUTLET_WIDTHS:g} widths "
+                         f"are {1e3 * width:.2f} mm wide (the grain's width_mm: mean "
+                         f"{1e3 * mean:g} mm + 3 x sd {1e3 * sd:g} mm, the fields a study "
+                         f"file gives), and an outlet under {OUTLET_WIDTHS:g} widths "
                          f"jams: the widest grains must not exceed a third of the outlet")
 
 
