@@ -10,9 +10,17 @@
   and integrator are the CPU engine's own functions (``docs/engine.md``, "The GPU
   backend").
 
-Nothing here is imported by ``import demcal``; numba-cuda only by the ``cuda`` backend.
+Nothing here is imported by ``import demcal``; the names below load on first use, so
+that ``Simulation._run_chunk``'s look at ``batch.context`` costs every CPU simulation
+nothing more; numba-cuda only by the ``cuda`` backend.
 """
 
-from demcal.dem.batch.gateway import BACKENDS, BatchCancelled, Gateway, run_batched
-
 __all__ = ["BACKENDS", "BatchCancelled", "Gateway", "run_batched"]
+
+
+def __getattr__(name):
+    if name in __all__:
+        from demcal.dem.batch import gateway
+
+        return getattr(gateway, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
