@@ -22,6 +22,7 @@ within about 1e-5 of a 10^8-sample reference, in a few milliseconds.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -136,22 +137,50 @@ def _check_spheres(centres, radii):
     return c, r
 
 
-def _moments(centres, radii, n_theta):
-    n_theta = int(n_theta)
-    if n_theta < 4:
-        raise InputError("n_theta", f"must be >= 4, got {n_theta}")
-    c, r = _check_spheres(centres, radii)
-    ref = c.mean(axis=0)  # integrate about a nearby point: less cancellation
+@functools.lru_cache(maxsize=8)
+def _directions(n_theta):
+    """The Gauss-Legendre rule in cos(theta), read-only (computed once per process:
+    numpy's eigenvalue route costs about 10 ms at n = 160)."""
     mu, wmu = np.polynomial.legendre.leggauss(n_theta)
+    mu.flags.writeable = False
+    wmu.flags.writeable = False
+    return mu, wmu
+
+
+@functools.lru_cache(maxsize=256)
+def _moments_cached(c_bytes, r_bytes, n, n_theta):
+    c = np.frombuffer(c_bytes, dtype=np.float64).reshape(n, 3)
+    r = np.frombuffer(r_bytes, dtype=np.float64)
+    ref = c.mean(axis=0)  # integrate about a nearby point: less cancellation
     out = np.zeros(10)
-    if len(c) == 1:
+    if n == 1:
         # one sphere: exact
         v = 4.0 / 3.0 * math.pi * r[0] ** 3
         out[0] = v
         out[4:7] = v * r[0] ** 2 / 5.0
     else:
+        mu, wmu = _directions(n_theta)
         _union_moments_kernel(c - ref, r, mu, wmu, 2 * n_theta, out)
+    out.flags.writeable = False
+    ref.flags.writeable = False
     return out, ref
+
+
+def _moments(centres, radii, n_theta):
+    """The union's ten volume moments about ``ref``, the centres' mean, and ``ref``.
+
+    A shape is integrated once per process (an LRU cache keyed by its exact centres,
+    radii and rule): a model builds each template's mass properties while describing
+    the particle and again while making the template, about 27 ms each for the 7-sphere
+    grain. The arrays returned are read-only; callers copy before changing them."""
+    n_theta = int(n_theta)
+    if n_theta < 4:
+        raise InputError("n_theta", f"must be >= 4, got {n_theta}")
+    c, r = _check_spheres(centres, radii)
+    c = np.ascontiguousarray(c)
+    r = np.ascontiguousarray(r)
+    out, ref = _moments_cached(c.tobytes(), r.tobytes(), len(c), n_theta)
+    return out.copy(), ref.copy()
 
 
 def union_volume(centres, radii, n_theta=160):
