@@ -10,10 +10,11 @@ import math
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import asdict, replace
 
 import numpy as np
 
-from demcal.errors import InputError
+from demcal.errors import InputError, check_range
 
 SHAPES = ("sphere", "grain", "triad")
 
@@ -180,3 +181,72 @@ class Progress:
 def kinetic_energy(sim) -> float:
     d = sim.diagnostics()
     return float(d.get("kinetic_translational", 0.0) + d.get("kinetic_rotational", 0.0))
+
+
+class MmApparatus:
+    """What a frozen dataclass apparatus whose lengths a study file and the command line
+    give in mm shares (the shear box, the leveling test): a field's spelling in an error,
+    the range check in the user's units, and the study file's table both ways.
+
+    A subclass sets ``LENGTH_FIELDS`` (fields in m, ``NAME_mm`` in a table, values in mm)
+    and ``TEXT_FIELDS`` (fields that are names); every other field is a number."""
+
+    LENGTH_FIELDS: tuple = ()
+    TEXT_FIELDS: tuple = ()
+
+    @staticmethod
+    def _metres(mm: float) -> float:
+        return mm / 1e3
+
+    def label(self, attr: str, prefix: str = "", mm: bool = False, cli: bool = False) -> str:
+        """``prefix`` + the field's name (``_mm`` when ``mm`` or ``cli``), or its flag
+        (``--box-length-mm``) when ``cli``."""
+        name = f"{attr}_mm" if (mm or cli) and attr in self.LENGTH_FIELDS else attr
+        return "--" + name.replace("_", "-") if cli else f"{prefix}{name}"
+
+    def check_field(self, attr: str, lo=None, hi=None, prefix: str = "", mm: bool = False,
+                    cli: bool = False, **kw) -> float:
+        """``check_range`` of one field with its range in m, the value, the range and the
+        error in the user's units (mm for a length when ``mm`` or ``cli``)."""
+        f = 1e3 if (mm or cli) and attr in self.LENGTH_FIELDS else 1.0
+        v = getattr(self, attr)
+        return check_range(self.label(attr, prefix, mm, cli),
+                           v * f if isinstance(v, int | float) and not isinstance(v, bool)
+                           else v, None if lo is None else lo * f,
+                           None if hi is None else hi * f, finite=True, **kw) / f
+
+    @classmethod
+    def table_keys(cls) -> tuple:
+        """The keys of the apparatus's study-file table (lengths ``NAME_mm``)."""
+        return tuple(f"{k}_mm" if k in cls.LENGTH_FIELDS else k
+                     for k in cls.__dataclass_fields__)
+
+    @classmethod
+    def from_table(cls, d: Mapping | None, where: str):
+        """The apparatus of a study-file table (lengths in mm, every key optional: the
+        defaults), checked; an unknown key, a name that is not a string, a number that is
+        not finite or out of range is an InputError naming ``where.key``."""
+        d = dict(d or {})
+        keys = cls.table_keys()
+        unknown = sorted(set(d) - set(keys))
+        if unknown:
+            raise InputError(f"{where}.{unknown[0]}", f"unknown field; valid: "
+                             f"{', '.join(keys)}")
+        kw = {}
+        for k, v in d.items():
+            f = f"{where}.{k}"
+            name = k.removesuffix("_mm")
+            if name in cls.TEXT_FIELDS:
+                if not isinstance(v, str):
+                    raise InputError(f, f"expected a name, got {v!r:.60}")
+                kw[name] = v
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise InputError(f, f"expected a finite number, got {v!r:.60}")
+            kw[name] = cls._metres(float(v)) if k.endswith("_mm") else float(v)
+        return replace(cls(), **kw).checked(prefix=f"{where}.", mm=True)
+
+    def to_table(self) -> dict:
+        """The inverse of :meth:`from_table`: every key, lengths in mm."""
+        return {f"{k}_mm" if k in self.LENGTH_FIELDS else k:
+                1e3 * v if k in self.LENGTH_FIELDS else v for k, v in asdict(self).items()}

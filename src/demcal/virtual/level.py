@@ -42,6 +42,7 @@ import numpy as np
 
 from demcal.errors import InputError, check_range
 from demcal.virtual._common import (
+    MmApparatus,
     Progress,
     add_pour,
     add_wall_material,
@@ -65,12 +66,21 @@ HEAP_MIN_DEG = 20.0
 
 
 @dataclass(frozen=True)
-class LevelApparatus:
+class LevelApparatus(MmApparatus):
     """The leveling test's apparatus [m, deg, m/s] (module docstring).
 
     The default is the small case a 2-core machine runs in minutes (docs/virtual_lab.md):
     a 200 x 45 mm box, a 30 mm bed, a vertical blade 15 mm deep moving 60 mm at 0.1 m/s.
     """
+
+    LENGTH_FIELDS = LENGTH_FIELDS
+    TEXT_FIELDS = ("blade_material", "floor_material", "side_walls")
+
+    @staticmethod
+    def _metres(mm: float) -> float:
+        # mm x 1e-3, not mm / 1e3 as the shear box: the figures in docs/virtual_lab.md
+        # were made so, and the two differ in the last bit for some lengths
+        return mm * 1e-3
 
     box_length: float = 0.200
     box_width: float = 0.045
@@ -85,22 +95,12 @@ class LevelApparatus:
     floor_material: str = "steel"
     side_walls: str = "frictionless"
 
-    def label(self, attr: str, prefix: str = "", mm: bool = False, cli: bool = False) -> str:
-        name = f"{attr}_mm" if (mm or cli) and attr in LENGTH_FIELDS else attr
-        return "--" + name.replace("_", "-") if cli else f"{prefix}{name}"
-
     def checked(self, prefix: str = "", mm: bool = False, cli: bool = False) -> LevelApparatus:
         """Self, after checking every field; an error names the field as the user spelled
         it (``prefix`` + name, ``_mm`` and values in mm when ``mm`` or ``cli``)."""
 
         def chk(attr, lo=None, hi=None, **kw):
-            f = 1e3 if (mm or cli) and attr in LENGTH_FIELDS else 1.0
-            v = getattr(self, attr)
-            name = self.label(attr, prefix, mm, cli)
-            return check_range(name, v * f if isinstance(v, int | float) and
-                               not isinstance(v, bool) else v,
-                               None if lo is None else lo * f, None if hi is None else hi * f,
-                               finite=True, **kw) / f
+            return self.check_field(attr, lo, hi, prefix, mm, cli, **kw)
 
         chk("box_length", 0.02, 2.0)
         chk("box_width", 0.005, 1.0)
@@ -146,39 +146,18 @@ class LevelApparatus:
 
 
 #: the keys of a study file's ``[level]`` apparatus (lengths in mm)
-APPARATUS_KEYS = tuple(f"{k}_mm" if k in LENGTH_FIELDS else k
-                       for k in LevelApparatus.__dataclass_fields__)
+APPARATUS_KEYS = LevelApparatus.table_keys()
 
 
 def apparatus_from_dict(d: dict | None, where: str = "level") -> LevelApparatus:
     """The apparatus of a ``[level]``-style table (lengths in mm, keys
     :data:`APPARATUS_KEYS`, each optional), checked; errors name ``where.key``."""
-    d = dict(d or {})
-    unknown = sorted(set(d) - set(APPARATUS_KEYS))
-    if unknown:
-        raise InputError(f"{where}.{unknown[0]}", f"unknown field; valid: "
-                         f"{', '.join(APPARATUS_KEYS)}")
-    kw = {}
-    for k, v in d.items():
-        f = f"{where}.{k}"
-        name = k.removesuffix("_mm")
-        if name in ("blade_material", "floor_material", "side_walls"):
-            if not isinstance(v, str):
-                raise InputError(f, f"expected a name, got {v!r:.60}")
-            kw[name] = v
-            continue
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise InputError(f, f"expected a finite number, got {v!r:.60}")
-        kw[name] = float(v) * (1e-3 if k.endswith("_mm") else 1.0)
-    return replace(LevelApparatus(), **kw).checked(prefix=f"{where}.", mm=True)
+    return LevelApparatus.from_table(d, where)
 
 
 def apparatus_to_dict(app: LevelApparatus) -> dict:
     """The inverse of :func:`apparatus_from_dict` (every key, lengths in mm)."""
-    out = {}
-    for k, v in asdict(app).items():
-        out[f"{k}_mm" if k in LENGTH_FIELDS else k] = 1e3 * v if k in LENGTH_FIELDS else v
-    return out
+    return app.to_table()
 
 
 PHI_SOURCES = ("heap", "shear")

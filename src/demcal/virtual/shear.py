@@ -52,6 +52,7 @@ import numpy as np
 
 from demcal.errors import InputError, check_range
 from demcal.virtual._common import (
+    MmApparatus,
     Progress,
     add_pour,
     add_wall_material,
@@ -88,10 +89,13 @@ NORMAL_STRESSES = (100.0, 250.0, 400.0)
 
 
 @dataclass(frozen=True)
-class ShearApparatus:
+class ShearApparatus(MmApparatus):
     """The shear box [m, m/s] (module docstring). The default: a 60 x 45 mm box, 20 mm
     below and 20 mm above the plane (8.6 x 6.4 x 5.7 grain lengths of the shipped
     wheat), the ring moving 9 mm (15 % of the box) at 0.02 m/s."""
+
+    LENGTH_FIELDS = LENGTH_FIELDS
+    TEXT_FIELDS = ("lid_material",)
 
     box_length: float = 0.060
     box_width: float = 0.045
@@ -101,10 +105,6 @@ class ShearApparatus:
     travel: float = 0.009
     lid_material: str = "steel"
 
-    def label(self, attr: str, prefix: str = "", mm: bool = False, cli: bool = False) -> str:
-        name = f"{attr}_mm" if (mm or cli) and attr in LENGTH_FIELDS else attr
-        return "--" + name.replace("_", "-") if cli else f"{prefix}{name}"
-
     def checked(self, prefix: str = "", mm: bool = False, cli: bool = False) -> ShearApparatus:
         """Self, after checking every field; an error names it as the user spelled it
         (``prefix`` + name, ``_mm`` and values in mm when ``mm`` or ``cli``, a flag's
@@ -112,11 +112,7 @@ class ShearApparatus:
         mm = mm or cli
 
         def chk(attr, lo, hi, **kw):
-            f = 1e3 if mm and attr in LENGTH_FIELDS else 1.0
-            v = getattr(self, attr)
-            return check_range(self.label(attr, prefix, mm, cli), v * f if isinstance(
-                v, int | float) and not isinstance(v, bool) else v, lo * f, hi * f,
-                finite=True, **kw) / f
+            return self.check_field(attr, lo, hi, prefix, mm, cli, **kw)
 
         chk("box_length", 0.005, 1.0)
         chk("box_width", 0.005, 1.0)
@@ -142,37 +138,18 @@ class ShearApparatus:
 
 
 #: the keys of a study file's ``[shear]`` apparatus (lengths in mm)
-APPARATUS_KEYS = tuple(f"{k}_mm" if k in LENGTH_FIELDS else k
-                       for k in ShearApparatus.__dataclass_fields__)
+APPARATUS_KEYS = ShearApparatus.table_keys()
 
 
 def apparatus_from_dict(d: dict | None, where: str = "shear") -> ShearApparatus:
     """The apparatus of a ``[shear]``-style table (lengths in mm, keys
     :data:`APPARATUS_KEYS`, each optional), checked; errors name ``where.key``."""
-    d = dict(d or {})
-    unknown = sorted(set(d) - set(APPARATUS_KEYS))
-    if unknown:
-        raise InputError(f"{where}.{unknown[0]}", f"unknown field; valid: "
-                         f"{', '.join(APPARATUS_KEYS)}")
-    kw = {}
-    for k, v in d.items():
-        f = f"{where}.{k}"
-        name = k.removesuffix("_mm")
-        if name == "lid_material":
-            if not isinstance(v, str):
-                raise InputError(f, f"expected a name, got {v!r:.60}")
-            kw[name] = v
-            continue
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise InputError(f, f"expected a finite number, got {v!r:.60}")
-        kw[name] = float(v) / (1e3 if k.endswith("_mm") else 1.0)
-    return replace(ShearApparatus(), **kw).checked(prefix=f"{where}.", mm=True)
+    return ShearApparatus.from_table(d, where)
 
 
 def apparatus_to_dict(app: ShearApparatus) -> dict:
     """The inverse of :func:`apparatus_from_dict` (every key, lengths in mm)."""
-    return {f"{k}_mm" if k in LENGTH_FIELDS else k: 1e3 * v if k in LENGTH_FIELDS else v
-            for k, v in asdict(app).items()}
+    return app.to_table()
 
 
 def check_grain(app: ShearApparatus, grain, where: str = "shear") -> None:
