@@ -46,7 +46,14 @@ def _finite(text: str) -> float:
     return v
 
 
-def _common(p: argparse.ArgumentParser) -> None:
+#: where each test's shear modulus comes from when --shear-modulus is not given
+_MODULUS_FROM = {
+    "level": "the study's [level] value, else its [virtual_test]'s; the shipped study: 2e6",
+    "shear": "the study's [shear] value, else its [level]'s; the shipped study: 2e6",
+}
+
+
+def _common(p: argparse.ArgumentParser, test: str = "") -> None:
     p.add_argument("--study", default=None, metavar="FILE",
                    help="the study file whose particle, materials and pairs to simulate "
                    "(default: the shipped wheat 2025 study)")
@@ -58,7 +65,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="override a pair coefficient, e.g. wheat-steel.restitution=0.45")
     p.add_argument("--shear-modulus", type=_finite, default=None,
                    help="the particle's shear modulus for the simulation [Pa] (default: "
-                   "the study's [virtual_test] value; the shipped study: 1e7)")
+                   + _MODULUS_FROM.get(test, "the study's [virtual_test] value; the shipped "
+                                       "study: 1e7") + ")")
     p.add_argument("--dt", type=_finite, default=None, help="time step [s] (default: engine's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -142,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--bracket", type=_finite, nargs=2, default=None, metavar=("LO", "HI"))
 
     lv = sub.add_parser("level", help="leveling blade pushed through a poured bed")
-    _common(lv)
+    _common(lv, "level")
     lv.add_argument("--seed", type=int, default=None, help="(default: the study's [level])")
     lv.add_argument("--grains", type=int, default=None,
                     help="grains poured (default: enough for the bed, 20 %% struck off)")
@@ -167,7 +175,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sh = sub.add_parser("shear", help="direct shear box: the bed's internal friction "
                         "angle (peak and critical state)")
-    _common(sh)
+    _common(sh, "shear")
     sh.add_argument("--seed", type=int, default=None, help="(default: the study's [shear])")
     sh.add_argument("--normal-stress-pa", type=_finite, nargs="+", default=None,
                     metavar="S", help="the lid's normal stresses [Pa], one test each "
