@@ -642,10 +642,16 @@ def _write_outputs(result: ShearResult, out_dir: str) -> None:
                       f"critical {p['phi_critical_deg']:.1f} deg")
         a2.plot(p["sigma_peak_pa"], p["tau_peak_pa"], "o", color=f"C{i}")
         a2.plot(p["sigma_critical_pa"], p["tau_critical_pa"], "s", mfc="none", color=f"C{i}")
-    smax = 1.1 * max(p["sigma_peak_pa"] for p in result.points)
+    u_end = max(p["trace"]["u_mm"][-1] for p in result.points if len(p["trace"]["u_mm"]))
+    a1.axvspan((1.0 - CRITICAL_FRACTION) * u_end, u_end, color="0.9", zorder=0,
+               label="the critical state's window")
+    # the critical states lie at a higher sigma than the peaks (the area shrinks)
+    smax = 1.1 * max(max(p["sigma_peak_pa"], p["sigma_critical_pa"]) for p in result.points)
     for fit, ls, what in ((result.peak, "-", "peak"), (result.critical, "--", "critical")):
+        se = fit["phi_se_deg"]
+        err = f" +- {se:.1f}" if math.isfinite(se) else " (one test: no standard error)"
         a2.plot([0, smax], [0, smax * math.tan(math.radians(fit["phi_deg"]))], ls, color="k",
-                lw=0.8, label=f"{what}: phi {fit['phi_deg']:.1f} +- {fit['phi_se_deg']:.1f} deg")
+                lw=0.8, label=f"{what}: phi {fit['phi_deg']:.1f}{err} deg")
     a1.set_xlabel("ring displacement [mm]")
     a1.set_ylabel("tau / sigma [-]")
     a1.legend(fontsize=7)
