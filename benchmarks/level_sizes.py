@@ -16,7 +16,7 @@ blade_height=0.04,travel=0.03,start=0.008
 Default cases: ``base``; ``wide`` (the box 1.5x wider); ``long`` (1.5x longer, same
 travel); ``deep`` (the bed 1.5x deeper, same blade depth); ``fine`` (grains 0.8x:
 about 2x the count); the full-size case, ``--full``: a 300 x 90 x 60 mm bed, a blade
-30 mm deep moving 100 mm (about an hour on one thread).
+30 mm deep moving 100 mm (22 801 grains, 64 min on one thread; docs/virtual_lab.md).
 """
 
 from __future__ import annotations
