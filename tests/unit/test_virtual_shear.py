@@ -103,8 +103,41 @@ def test_level_phi_source_is_read_and_checked():
     assert (spec.phi_source, spec.phi_se) == (40.5, 1.2)
     assert LevelSpec.from_dict(spec.to_dict()) == spec
     assert LevelSpec.from_dict({"phi_source": "shear"}).phi_source == "shear"
+    assert LevelSpec.from_dict({"phi_source": "shear_critical"}).phi_source == \
+        "shear_critical"
     with pytest.raises(InputError, match="^level.phi_source"):
         LevelSpec.from_dict({"phi_source": "angle"})
+
+
+@pytest.mark.parametrize("source, angle", [("shear", 47.6), ("shear_critical", 41.4),
+                                           ("heap", 26.8), (35.0, 35.0)])
+def test_each_phi_source_gives_the_band_its_own_angle(source, angle, monkeypatch):
+    """The band's angle follows phi_source: the shear test's peak or its critical state
+    (a stand-in result here: what is checked is which of its angles reaches the band),
+    the heap's slope, or the given angle; the shear test runs only for its sources."""
+    from demcal.virtual import level as L
+    from demcal.virtual import shear as S
+
+    calls = []
+
+    class _Shear:
+        phi_peak_deg, phi_peak_se_deg = 47.6, 0.2
+        phi_critical_deg, phi_critical_se_deg = 41.4, 0.9
+
+        def to_dict(self):
+            return {"phi_peak_deg": 47.6, "phi_critical_deg": 41.4, "points": []}
+
+    monkeypatch.setattr(S, "run_shear", lambda **kw: calls.append(kw) or _Shear())
+    kind, given, se = check_phi_source(source, 1.0 if kind_given(source) else None)
+    phi, phi_se, summary = L._band_angle(kind, (given, se), (26.8, 3.2), {}, {"seed": 0})
+    assert phi == angle
+    assert phi_se == {"shear": 0.2, "shear_critical": 0.9, "heap": 3.2}.get(source, 1.0)
+    assert bool(calls) == (source in L.SHEAR_SOURCES)
+    assert (summary.get("phi_critical_deg") == 41.4) == (source in L.SHEAR_SOURCES)
+
+
+def kind_given(source) -> bool:
+    return not isinstance(source, str)
 
 
 def test_shipped_study_has_a_shear_section_and_the_level_band_uses_it():

@@ -166,10 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--side-walls", choices=("frictionless", "blade"), default=None,
                    help="frictionless side walls (default) or of the blade's material")
 
-    lv.add_argument("--phi-source", default=None, metavar="heap|shear|DEG",
+    lv.add_argument("--phi-source", default=None, metavar="heap|shear|shear_critical|DEG",
                     help="the wedge band's friction angle: the heap's slope, the direct "
-                    "shear test's peak angle (the study's [shear]) or an angle in deg "
-                    "(default: the study's [level] phi_source, else heap)")
+                    "shear test's peak or critical-state angle (the study's [shear]) or "
+                    "an angle in deg (default: the study's [level] phi_source, else heap)")
     lv.add_argument("--phi-se-deg", type=_finite, default=None,
                     help="the given angle's standard error [deg] (with --phi-source DEG)")
 
@@ -404,16 +404,16 @@ def _shear(a, system, pairs) -> int:
 
 
 def _phi_source(text):
-    """``--phi-source``: heap, shear or an angle [deg]."""
-    if text is None or text in ("heap", "shear"):
+    """``--phi-source``: heap, shear, shear_critical or an angle [deg]."""
+    if text is None or text in ("heap", "shear", "shear_critical"):
         return text
     try:
         return float(text)
     except ValueError:
         from demcal.errors import InputError
 
-        raise InputError("--phi-source", f"expected heap, shear or an angle [deg], got "
-                         f"{text!r}") from None
+        raise InputError("--phi-source", f"expected heap, shear, shear_critical or an "
+                         f"angle [deg], got {text!r}") from None
 
 
 def _level(a, system, pairs) -> int:
@@ -428,7 +428,7 @@ def _level(a, system, pairs) -> int:
         source, phi_se = spec.phi_source, (spec.phi_se if phi_se is None else phi_se)
     check_phi_source(source, phi_se, "--phi-source", "--phi-se-deg")
     shear = None
-    if source == "shear":
+    if source in ("shear", "shear_critical"):
         sspec = _shear_spec(a.study)
         shear = {"apparatus": sspec.apparatus, "normal_stresses": sspec.normal_stresses}
     kw = {}

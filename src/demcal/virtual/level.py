@@ -160,13 +160,15 @@ def apparatus_to_dict(app: LevelApparatus) -> dict:
     return app.to_table()
 
 
-PHI_SOURCES = ("heap", "shear")
+PHI_SOURCES = ("heap", "shear", "shear_critical")
+#: the sources that run the direct shear test: its peak angle, or its critical-state one
+SHEAR_SOURCES = ("shear", "shear_critical")
 
 
 def check_phi_source(source, phi_se=None, where: str = "phi_source",
                      where_se: str = "phi_se") -> tuple:
-    """``(kind, angle, se)`` of the wedge band's friction angle: ``"heap"`` or
-    ``"shear"`` (angle and se NaN: measured in the run), or a given angle in [5, 60]
+    """``(kind, angle, se)`` of the wedge band's friction angle: ``"heap"``, ``"shear"``
+    or ``"shear_critical"`` (angle and se NaN: measured in the run), or a given angle in [5, 60]
     deg (kind ``"given"``) with ``phi_se`` in [0, 20] deg (default 0); ``phi_se`` is
     refused with the measured sources (theirs is measured)."""
     if isinstance(source, str):
@@ -191,9 +193,10 @@ def _shear_settings(shear, source, system) -> dict:
     if not isinstance(shear, dict):
         raise InputError("shear", f"expected a dict of apparatus and normal_stresses, got "
                          f"{type(shear).__name__}")
-    if source != "shear":
+    if source not in SHEAR_SOURCES:
         if shear:
-            raise InputError("shear", "only with phi_source = \"shear\"")
+            raise InputError("shear", "only with phi_source = \"shear\" or "
+                             "\"shear_critical\"")
         return {}
     from demcal.virtual import shear as sh
 
@@ -534,15 +537,15 @@ def run_level(plate: str | None = None, seed: int = 0, pairs: dict | None = None
         Time step [s], or as a fraction of the Rayleigh step (default 0.2).
     sample_interval : float
         The force's averaging and the surface's recording interval [s].
-    phi_source : "heap", "shear" or float
+    phi_source : "heap", "shear", "shear_critical" or float
         The internal friction angle of the wedge's band (:func:`check_phi_source`):
         the heap's slope at rest after the pass (-/+ its SD over the strips), the peak
         angle of the direct shear test on the same system (:func:`demcal.virtual.shear.
-        run_shear`, -/+ its standard error; run after the pass, the same seed), or a
-        given angle [deg] (-/+ ``phi_se``, default 0). The heap's band is reported
-        whatever the source.
+        run_shear`, -/+ its standard error; run after the pass, the same seed), the same
+        test's critical-state (late) angle, or a given angle [deg] (-/+ ``phi_se``,
+        default 0). The heap's band is reported whatever the source.
     shear : dict, optional
-        The shear test's settings for ``phi_source = "shear"``: ``apparatus`` (a
+        The shear test's settings for the two shear sources: ``apparatus`` (a
         ShearApparatus or a ``[shear]`` table, lengths in mm) and ``normal_stresses``
         [Pa] (default :data:`demcal.virtual.shear.NORMAL_STRESSES`).
     """
@@ -690,9 +693,10 @@ def _record_pass(sim, app, blade, cell, sample_interval, run_pass):
 
 def _band_angle(source, given, heap, shear_kw, run_kw):
     """(phi, its SD or SE [deg], the shear test's summary) of the wedge band: the direct
-    shear test's peak angle (run now on the same system and seed), a ``given`` (angle,
-    se), or the ``heap``'s (slope, SD over the strips)."""
-    if source == "shear":
+    shear test's peak angle (``"shear"``) or its critical-state angle
+    (``"shear_critical"``), the test run now on the same system and seed, a ``given``
+    (angle, se), or the ``heap``'s (slope, SD over the strips)."""
+    if source in SHEAR_SOURCES:
         from demcal.virtual.shear import run_shear
 
         sh = run_shear(**run_kw, **shear_kw)
@@ -701,6 +705,8 @@ def _band_angle(source, given, heap, shear_kw, run_kw):
             "points", "pairs", "particle", "materials", "files")}
         summary["points"] = [{k: v for k, v in p.items() if k != "trace"}
                              for p in d["points"]]
+        if source == "shear_critical":
+            return sh.phi_critical_deg, sh.phi_critical_se_deg, summary
         return sh.phi_peak_deg, sh.phi_peak_se_deg, summary
     if source == "given":
         return given[0], given[1], {}

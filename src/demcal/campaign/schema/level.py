@@ -6,8 +6,8 @@ by :func:`demcal.virtual.level.apparatus_from_dict`; besides them ``shear_modulu
 [Pa] (default: the ``[virtual_test]`` value), ``sample_interval_s`` (the force's
 averaging interval), ``seed``, ``posterior_samples`` (how many posterior samples
 ``demcal virtual level-uq`` runs the test at), ``phi_source`` (the wedge band's
-friction angle: ``"heap"``, ``"shear"`` -- the study's ``[shear]`` test -- or an angle
-in deg, :func:`demcal.virtual.level.check_phi_source`) and ``phi_se_deg`` (a given
+friction angle: ``"heap"``, ``"shear"`` or ``"shear_critical"`` -- the study's
+``[shear]`` test's peak or critical-state angle -- or an angle in deg, :func:`demcal.virtual.level.check_phi_source`) and ``phi_se_deg`` (a given
 angle's standard error).
 """
 
@@ -32,7 +32,7 @@ class LevelSpec:
     """The leveling test of a study: ``apparatus`` (a
     :class:`demcal.virtual.level.LevelApparatus`), ``shear_modulus`` [Pa] or None (the
     study's ``[virtual_test]`` value), ``sample_interval`` [s], ``seed``,
-    ``posterior_samples``, ``phi_source`` ("heap", "shear" or an angle [deg]) and
+    ``posterior_samples``, ``phi_source`` ("heap", "shear", "shear_critical" or an angle [deg]) and
     ``phi_se`` [deg] (a given angle's SE, else None)."""
 
     apparatus: object = field(default_factory=_default_apparatus)
