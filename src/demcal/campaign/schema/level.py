@@ -7,8 +7,9 @@ by :func:`demcal.virtual.level.apparatus_from_dict`; besides them ``shear_modulu
 averaging interval), ``seed``, ``posterior_samples`` (how many posterior samples
 ``demcal virtual level-uq`` runs the test at), ``phi_source`` (the wedge band's
 friction angle: ``"heap"``, ``"shear"`` or ``"shear_critical"`` -- the study's
-``[shear]`` test's peak or critical-state angle -- or an angle in deg, :func:`demcal.virtual.level.check_phi_source`) and ``phi_se_deg`` (a given
-angle's standard error).
+``[shear]`` test's peak or critical-state angle -- or an angle in deg,
+:func:`demcal.virtual.level.check_phi_source`) and ``phi_se_deg`` (a given angle's
+standard error).
 """
 
 from __future__ import annotations
