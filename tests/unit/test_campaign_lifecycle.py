@@ -78,3 +78,39 @@ def test_a_worker_started_during_a_campaign_does_not_inherit_its_handlers():
             ex.shutdown()
     assert got["SIGTERM"] == repr(signal.SIG_DFL)
     assert got["SIGINT"] == repr(signal.SIG_IGN) and got.get("SIGHUP") == repr(signal.SIG_IGN)
+
+
+def test_a_stop_signal_while_a_run_is_being_submitted_marks_it_interrupted(tmp_path):
+    """The runner marks a run ``running`` in the store before its executor holds it; a
+    stop signal in that window (the fault tests' group Ctrl-C hit it on a loaded CI
+    machine) must leave it ``interrupted`` like every run in flight, not ``running``."""
+    from demcal.campaign.executors import SerialExecutor
+    from demcal.campaign.runner import Runner
+    from demcal.campaign.schema import load_study
+    from demcal.campaign.store import Store
+    from demcal.campaign.tasks import VirtualTest
+
+    class StoppedAtSecondSubmit(SerialExecutor):
+        n = 0
+
+        def submit(self, fn, *args, **kwargs):
+            self.n += 1
+            if self.n == 2:
+                raise Interrupted(signal.SIGINT)
+            return super().submit(fn, *args, **kwargs)
+
+    def instant(plate="steel", n_grains=0, seed=0, pairs=None, **_):
+        return {"angle_of_repose_deg": 30.0, "n_grains": 1, "simulated_s": 1.0,
+                "kinetic_energy_j": 0.0, "dt_s": 1e-5}
+
+    study = load_study(None)
+    store = Store(tmp_path / "s.sqlite")
+    run = Runner(study, VirtualTest("instant", instant, "instant-1"), store,
+                 StoppedAtSecondSubmit(), tmp_path / "out")
+    specs = [run.spec("stage", f"p{k}", 0, k, "steel", {"wheat-steel.static_friction": 0.5})
+             for k in range(3)]
+    with pytest.raises(Interrupted):
+        run.run_batch("stage", specs)
+    assert [store.get(s.hash).status for s in specs[:2]] == ["done", "interrupted"]
+    assert store.get(specs[2].hash) is None  # never submitted
+    assert run.n_interrupted == 1

@@ -228,11 +228,16 @@ class Runner:
         started: dict[Any, float] = {}  # future -> when it was submitted (monotonic)
         tries: dict[str, list[str]] = {}  # hash -> reasons its workers were lost
         queue = list(todo)
+        # the run being submitted: _submit marks it running in the store before its
+        # future exists, so a stop signal in between must still mark it interrupted
+        submitting: list[RunSpec] = []
         try:
             while queue or live:
                 while queue and len(live) < max(1, self.workers):
-                    started.update(dict.fromkeys(self._submit(queue.pop(0), live),
+                    submitting[:] = [queue.pop(0)]
+                    started.update(dict.fromkeys(self._submit(submitting[0], live),
                                                  time.monotonic()))
+                    submitting.clear()
                 self._wait_one(list(live))
                 for f in [f for f in live if f.done()]:
                     s = live.pop(f)
@@ -253,8 +258,10 @@ class Runner:
                 if f.done() and not f.cancelled() and f.exception() is None:
                     self._record(s, _result_of(f), out, failed)
                     del live[f]
+            hashes = list(dict.fromkeys([s.hash for s in live.values()]
+                                        + [s.hash for s in submitting]))
             self.n_interrupted += self.store.mark_interrupted(
-                [s.hash for s in live.values()], "interrupted (stop signal) while running")
+                hashes, "interrupted (stop signal) while running")
             raise
 
     def timeout(self) -> float | None:
