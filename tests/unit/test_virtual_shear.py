@@ -217,3 +217,16 @@ def test_a_campaign_of_the_shear_test_is_checked_when_read():
         VirtualTestSpec.from_dict({"name": "shear", "options": {"normal_stresses": [0]}})
     with pytest.raises(InputError, match="virtual_test.apparatus.travel_mm"):
         VirtualTestSpec.from_dict({"name": "shear", "apparatus": {"travel_mm": 50.0}})
+
+
+def test_a_length_flag_gives_the_study_tables_apparatus_to_the_bit():
+    """``--travel-mm 9`` and ``[shear] travel_mm = 9`` are one apparatus: 9 mm x 1e-3 and
+    9 mm / 1e3 differ in the last bit, and a simulation started a bit apart diverges."""
+    from demcal.campaign.schema.shear import ShearSpec
+    from demcal.cli.virtual import _parser, _shear_apparatus
+    from demcal.virtual.shear import apparatus_from_dict
+
+    a = _parser().parse_args(["shear", "--travel-mm", "9", "--box-length-mm", "90"])
+    app = _shear_apparatus(a, ShearSpec())
+    assert app == apparatus_from_dict({"travel_mm": 9, "box_length_mm": 90})
+    assert app.travel == 9 / 1e3 and app.travel != 9 * 1e-3

@@ -230,14 +230,14 @@ class Runner:
         queue = list(todo)
         # the run being submitted: _submit marks it running in the store before its
         # future exists, so a stop signal in between must still mark it interrupted
-        submitting: list[RunSpec] = []
+        submitting: RunSpec | None = None
         try:
             while queue or live:
                 while queue and len(live) < max(1, self.workers):
-                    submitting[:] = [queue.pop(0)]
-                    started.update(dict.fromkeys(self._submit(submitting[0], live),
+                    submitting = queue.pop(0)
+                    started.update(dict.fromkeys(self._submit(submitting, live),
                                                  time.monotonic()))
-                    submitting.clear()
+                    submitting = None
                 self._wait_one(list(live))
                 for f in [f for f in live if f.done()]:
                     s = live.pop(f)
@@ -258,10 +258,10 @@ class Runner:
                 if f.done() and not f.cancelled() and f.exception() is None:
                     self._record(s, _result_of(f), out, failed)
                     del live[f]
-            hashes = list(dict.fromkeys([s.hash for s in live.values()]
-                                        + [s.hash for s in submitting]))
+            hashes = {s.hash for s in live.values()} | (
+                {submitting.hash} if submitting is not None else set())
             self.n_interrupted += self.store.mark_interrupted(
-                hashes, "interrupted (stop signal) while running")
+                sorted(hashes), "interrupted (stop signal) while running")
             raise
 
     def timeout(self) -> float | None:

@@ -361,14 +361,15 @@ def _shear_apparatus(a, spec):
     """The study's shear box with the flags given replacing its fields."""
     from dataclasses import replace
 
-    from demcal.virtual.shear import LENGTH_FIELDS
+    from demcal.virtual.shear import ShearApparatus
 
     kw = {}
     for flag in SHEAR_FLAGS:
         name = flag[2:].replace("-", "_").removesuffix("_mm")
         v = getattr(a, flag[2:].replace("-", "_"), None)
-        if v is not None:
-            kw[name] = v * 1e-3 if name in LENGTH_FIELDS else v
+        if v is not None:  # mm to m as the study file's table converts it, to the bit
+            kw[name] = ShearApparatus.to_metres(v) if name in ShearApparatus.LENGTH_FIELDS \
+                else v
     if getattr(a, "plate", None) is not None and a.test == "shear":
         kw["lid_material"] = a.plate
     return replace(spec.apparatus, **kw).checked(cli=True)
@@ -419,7 +420,13 @@ def _phi_source(text):
 def _level(a, system, pairs) -> int:
     from dataclasses import replace
 
-    from demcal.virtual.level import LENGTH_FIELDS, check_grain, check_phi_source, run_level
+    from demcal.virtual.level import (
+        LENGTH_FIELDS,
+        LevelApparatus,
+        check_grain,
+        check_phi_source,
+        run_level,
+    )
 
     spec = _level_spec(a.study)
     source = _phi_source(a.phi_source)
@@ -436,7 +443,7 @@ def _level(a, system, pairs) -> int:
         name = flag[2:].replace("-", "_").removesuffix("_mm")
         v = getattr(a, flag[2:].replace("-", "_"))
         if v is not None:
-            kw[name] = v * 1e-3 if name in LENGTH_FIELDS else v
+            kw[name] = LevelApparatus.to_metres(v) if name in LENGTH_FIELDS else v
     if a.side_walls is not None:
         kw["side_walls"] = a.side_walls
     if a.plate is not None:

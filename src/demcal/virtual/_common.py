@@ -195,7 +195,8 @@ class MmApparatus:
     TEXT_FIELDS: tuple = ()
 
     @staticmethod
-    def _metres(mm: float) -> float:
+    def to_metres(mm: float) -> float:
+        """A length [m] from mm: the study table's and the command line's conversion."""
         return mm / 1e3
 
     def label(self, attr: str, prefix: str = "", mm: bool = False, cli: bool = False) -> str:
@@ -243,7 +244,7 @@ class MmApparatus:
                 continue
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise InputError(f, f"expected a finite number, got {v!r:.60}")
-            kw[name] = cls._metres(float(v)) if k.endswith("_mm") else float(v)
+            kw[name] = cls.to_metres(float(v)) if k.endswith("_mm") else float(v)
         return replace(cls(), **kw).checked(prefix=f"{where}.", mm=True)
 
     def to_table(self) -> dict:

@@ -77,7 +77,7 @@ class LevelApparatus(MmApparatus):
     TEXT_FIELDS = ("blade_material", "floor_material", "side_walls")
 
     @staticmethod
-    def _metres(mm: float) -> float:
+    def to_metres(mm: float) -> float:
         # mm x 1e-3, not mm / 1e3 as the shear box: the figures in docs/virtual_lab.md
         # were made so, and the two differ in the last bit for some lengths
         return mm * 1e-3

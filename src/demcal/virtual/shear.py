@@ -642,9 +642,10 @@ def _write_outputs(result: ShearResult, out_dir: str) -> None:
                       f"critical {p['phi_critical_deg']:.1f} deg")
         a2.plot(p["sigma_peak_pa"], p["tau_peak_pa"], "o", color=f"C{i}")
         a2.plot(p["sigma_critical_pa"], p["tau_critical_pa"], "s", mfc="none", color=f"C{i}")
-    u_end = max(p["trace"]["u_mm"][-1] for p in result.points if len(p["trace"]["u_mm"]))
-    a1.axvspan((1.0 - CRITICAL_FRACTION) * u_end, u_end, color="0.9", zorder=0,
-               label="the critical state's window")
+    travel = result.apparatus.get("travel_mm")  # the window peak_and_critical averages
+    if travel:
+        a1.axvspan((1.0 - CRITICAL_FRACTION) * travel, travel, color="0.9", zorder=0,
+                   label="the critical state's window")
     # the critical states lie at a higher sigma than the peaks (the area shrinks)
     smax = 1.1 * max(max(p["sigma_peak_pa"], p["sigma_critical_pa"]) for p in result.points)
     for fit, ls, what in ((result.peak, "-", "peak"), (result.critical, "--", "critical")):
